@@ -1,0 +1,1 @@
+"""Dataset tools: Atari Grand Challenge (AGC) layout reading/writing, conversion and recording."""

@@ -1,0 +1,126 @@
+"""The Atari Grand Challenge (AGC) on-disk layout: paths, action ids, and a trajectory writer.
+
+    <root>/trajectories/<game>/<N>.txt
+    <root>/screens/<game>/<N>/<k>.png
+
+A trajectory file is a metadata line (`db traj id : N`), a header
+(`frame,reward,score,terminal,action`) and one row per frame. v1 writes terminals as
+`True`/`False` (and may put spaces around fields); v2 writes `0`/`1`. Screen `k` was captured
+before action `k` was applied.
+
+The reader lives in `dataset_tools.agc_parser`; this module holds what both the reader, the
+converter and the demonstration recorder share.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+# ALE's full 18-action set, indexed by ALE action id (the ids AGC stores).
+ALE_ACTION_NAMES: tuple[str, ...] = (
+    "NOOP",
+    "FIRE",
+    "UP",
+    "RIGHT",
+    "LEFT",
+    "DOWN",
+    "UPRIGHT",
+    "UPLEFT",
+    "DOWNRIGHT",
+    "DOWNLEFT",
+    "UPFIRE",
+    "RIGHTFIRE",
+    "LEFTFIRE",
+    "DOWNFIRE",
+    "UPRIGHTFIRE",
+    "UPLEFTFIRE",
+    "DOWNRIGHTFIRE",
+    "DOWNLEFTFIRE",
+)
+ALE_ACTION_IDS: dict[str, int] = {name: i for i, name in enumerate(ALE_ACTION_NAMES)}
+
+# The paper's action set for Ms. Pac-Man (Table 2), in class-index order.
+PAPER_ACTIONS: tuple[str, ...] = ("UP", "RIGHT", "LEFT", "DOWN")
+
+AGC_HEADER = "frame,reward,score,terminal,action"
+SCREEN_HEIGHT, SCREEN_WIDTH = 210, 160
+
+# AGC game folder name -> ALE/gymnasium game id.
+AGC_GAMES: dict[str, str] = {
+    "mspacman": "MsPacman",
+    "spaceinvaders": "SpaceInvaders",
+    "qbert": "Qbert",
+    "revenge": "MontezumaRevenge",
+    "pinball": "VideoPinball",
+}
+
+
+def trajectory_path(root: Path, game: str, traj_id: int) -> Path:
+    return Path(root) / "trajectories" / game / f"{traj_id}.txt"
+
+
+def screens_dir(root: Path, game: str, traj_id: int) -> Path:
+    return Path(root) / "screens" / game / str(traj_id)
+
+
+@dataclass(frozen=True)
+class AgcRow:
+    """One trajectory row: the frame number, the score change, running score, terminal, ALE action id."""
+
+    frame: int
+    reward: int
+    score: int
+    terminal: bool
+    action: int
+
+
+def format_rows(traj_id: int, rows: Sequence[AgcRow], dialect: str = "v2") -> str:
+    """The text of a trajectory file in the given dialect (`v1`: True/False terminals, `v2`: 0/1)."""
+    if dialect not in ("v1", "v2"):
+        raise ValueError(f"dialect must be 'v1' or 'v2', got {dialect!r}")
+    lines = [f"db traj id : {traj_id}", AGC_HEADER]
+    for r in rows:
+        term = str(bool(r.terminal)) if dialect == "v1" else str(int(r.terminal))
+        lines.append(f"{r.frame},{r.reward},{r.score},{term},{r.action}")
+    return "\n".join(lines) + "\n"
+
+
+def write_screen(path: Path, rgb: np.ndarray) -> None:
+    """Write an RGB `(H, W, 3)` uint8 screen as PNG (OpenCV stores BGR, hence the flip)."""
+    if not cv2.imwrite(str(path), np.ascontiguousarray(rgb[..., ::-1])):
+        raise OSError(f"could not write screen {path}")
+
+
+def write_trajectory(
+    root: Path,
+    game: str,
+    traj_id: int,
+    rows: Sequence[AgcRow],
+    screens: Sequence[np.ndarray],
+    dialect: str = "v2",
+) -> None:
+    """Write one trajectory (text file + one PNG per row) in the AGC layout.
+
+    The screens are written first and the trajectory file last, through a temporary name, so a
+    reader never sees a trajectory file whose screens are incomplete.
+
+    Args:
+        rows: one `AgcRow` per frame.
+        screens: one `(H, W, 3)` uint8 RGB screen per row (210x160 for v2, 213x160 allowed for v1).
+    """
+    root = Path(root)
+    sdir = screens_dir(root, game, traj_id)
+    sdir.mkdir(parents=True, exist_ok=True)
+    for k, screen in enumerate(screens):
+        write_screen(sdir / f"{k}.png", screen)
+    tpath = trajectory_path(root, game, traj_id)
+    tpath.parent.mkdir(parents=True, exist_ok=True)
+    tmp = tpath.with_suffix(".txt.partial")
+    tmp.write_text(format_rows(traj_id, rows, dialect))
+    os.replace(tmp, tpath)

@@ -1,0 +1,241 @@
+"""Configuration of the `swinplus` policy (Park & Sung 2023, Table 3 defaults)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from lerobot.configs import FeatureType, NormalizationMode, PreTrainedConfig
+from lerobot.optim import AdamWConfig
+from lerobot.utils.constants import ACTION
+
+# Heads that `select_action` can read from: one of the six block heads, or the mean of their logits.
+HEAD_CHOICES = ("mean", "first", "last", "0", "1", "2", "3", "4", "5")
+
+
+def _pair(name: str, value: Any) -> tuple[int, int]:
+    if not (isinstance(value, list | tuple) and len(value) == 2 and all(isinstance(v, int) for v in value)):
+        raise ValueError(f"`{name}` must be a pair of ints (height, width), got {value!r}")
+    if min(value) < 1:
+        raise ValueError(f"`{name}` must be positive, got {value!r}")
+    return int(value[0]), int(value[1])
+
+
+@PreTrainedConfig.register_subclass("swinplus")
+@dataclass
+class SwinPlusConfig(PreTrainedConfig):
+    """Preprocessor + Swin Transformer+ + Action model, for discrete-action imitation from images.
+
+    The number of classes and their names come from the dataset's `action` feature
+    (int64, shape (1,), `names` = the action set in index order); `lerobot-train` fills them in
+    through `set_dataset_feature_metadata`. Note that the paper's batch size (16) is a flag of
+    `lerobot-train` itself (`--batch_size=16`), not of the policy.
+
+    Args:
+        input_size: (H, W) of the preprocessed image fed to the Patch Encoder.
+        patch_size: (H, W) of one patch; kernel = stride of the Patch Encoder convolution.
+        embed_dims: token dimension of each stage; patch merging between stages multiplies it.
+        depths: Swin+ blocks per stage, ordered plain / shift / shift+reverse.
+        num_heads: attention heads per stage.
+        window_size: window side in tokens.
+        shift_size: cyclic shift in tokens; None = ceil(window_size / 2) as the paper argues
+            (a shift of floor(W/2) would reproduce the original grouping after two blocks).
+        mlp_ratio: hidden width of each block's MLP relative to the stage dim.
+        dropout: dropout in the Action model heads and after attention/MLP projections.
+        attn_dropout: dropout on attention weights.
+        mask_value: additive mask for padded keys and for keys from other shift regions (Eq. 4-5).
+        head_hidden_dim: hidden width of each Action model MLP head.
+        augmented_loss_weight: weight of the shifted blocks' losses; None = 1/sqrt(N), N = number of
+            augmented features (Eq. 6).
+        inference_head: which head(s) `select_action` reads: "mean" (mean of the six heads' logits),
+            "first"/"last" block, or an index 0..5 (stage-major order). See docs/validation.md.
+        background_frames: frames sampled from the dataset to build the background image.
+        action_names: the action set in class-index order (filled from the dataset).
+    """
+
+    n_obs_steps: int = 1
+
+    normalization_mapping: dict[str, NormalizationMode] = field(
+        default_factory=lambda: {
+            # The Preprocessor step does its own background subtraction and normalisation.
+            "VISUAL": NormalizationMode.IDENTITY,
+            # Class indices must stay integers: MEAN_STD / MIN_MAX would corrupt them.
+            "ACTION": NormalizationMode.IDENTITY,
+        }
+    )
+
+    # Table 3.
+    input_size: tuple[int, int] = (252, 234)
+    patch_size: tuple[int, int] = (18, 13)
+    in_channels: int = 3
+    embed_dims: tuple[int, int] = (32, 128)
+    depths: tuple[int, int] = (3, 3)
+    num_heads: tuple[int, int] = (4, 4)
+    window_size: int = 3
+    shift_size: int | None = None
+    mlp_ratio: float = 4.0
+    dropout: float = 0.5
+    attn_dropout: float = 0.0
+    mask_value: float = -100.0
+    head_hidden_dim: int = 128
+    augmented_loss_weight: float | None = None
+    inference_head: str = "mean"
+
+    # Preprocessor.
+    background_frames: int = 512
+
+    # Filled from the dataset's `action` feature.
+    action_names: list[str] = field(default_factory=list)
+
+    # Optimiser (Table 3: AdamW, lr 3e-4).
+    optimizer_lr: float = 3e-4
+    optimizer_weight_decay: float = 1e-2
+    optimizer_grad_clip_norm: float = 10.0
+
+    # The hub is unreachable by default and training must not fail for want of a repo_id.
+    push_to_hub: bool = False
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.input_size = _pair("input_size", self.input_size)
+        self.patch_size = _pair("patch_size", self.patch_size)
+        for name in ("embed_dims", "depths", "num_heads"):
+            value = getattr(self, name)
+            if not (isinstance(value, list | tuple) and len(value) >= 1):
+                raise ValueError(f"`{name}` must be a non-empty sequence, got {value!r}")
+            setattr(self, name, tuple(int(v) for v in value))
+        if not (len(self.embed_dims) == len(self.depths) == len(self.num_heads)):
+            raise ValueError(
+                f"`embed_dims`, `depths` and `num_heads` need one entry per stage, got "
+                f"{self.embed_dims!r}, {self.depths!r}, {self.num_heads!r}"
+            )
+        for (h, p), axis in zip(zip(self.input_size, self.patch_size, strict=True), ("height", "width"), strict=True):
+            if h % p:
+                raise ValueError(
+                    f"`patch_size` {self.patch_size} must divide `input_size` {self.input_size} "
+                    f"(the {axis} {h} is not a multiple of {p})"
+                )
+        if self.window_size < 1:
+            raise ValueError(f"`window_size` must be >= 1, got {self.window_size}")
+        if self.shift_size is not None and not (0 < self.shift_size < max(self.window_size, 2)):
+            raise ValueError(f"`shift_size` must be in (0, window_size), got {self.shift_size}")
+        for stage, (dim, heads, depth) in enumerate(
+            zip(self.embed_dims, self.num_heads, self.depths, strict=True)
+        ):
+            if dim < 1 or heads < 1 or depth < 1:
+                raise ValueError(f"stage {stage}: dims, heads and depths must be >= 1")
+            if dim % heads:
+                raise ValueError(
+                    f"`num_heads[{stage}]`={heads} must divide `embed_dims[{stage}]`={dim}"
+                )
+        for stage in range(1, len(self.embed_dims)):
+            # Patch merging concatenates 2x2 neighbours: the dim grows 4x (32 -> 128).
+            if self.embed_dims[stage] != 4 * self.embed_dims[stage - 1]:
+                raise ValueError(
+                    f"`embed_dims[{stage}]` must be 4 x embed_dims[{stage - 1}] (patch merging), got "
+                    f"{self.embed_dims!r}"
+                )
+        if not 0.0 <= self.dropout < 1.0:
+            raise ValueError(f"`dropout` must be in [0, 1), got {self.dropout}")
+        if self.inference_head not in HEAD_CHOICES:
+            raise ValueError(f"`inference_head` must be one of {HEAD_CHOICES}, got {self.inference_head!r}")
+        if self.inference_head.isdigit() and int(self.inference_head) >= self.num_block_outputs:
+            raise ValueError(
+                f"`inference_head`={self.inference_head} but the model has {self.num_block_outputs} heads"
+            )
+        if self.background_frames < 1:
+            raise ValueError(f"`background_frames` must be >= 1, got {self.background_frames}")
+        if self.n_obs_steps != 1:
+            raise ValueError(f"`n_obs_steps` must be 1 (single-frame policy), got {self.n_obs_steps}")
+
+    # ---- derived quantities -------------------------------------------------------------------
+    @property
+    def token_grid(self) -> tuple[int, int]:
+        """(rows, cols) of the first stage's token grid, e.g. (14, 18) for Table 3."""
+        return self.input_size[0] // self.patch_size[0], self.input_size[1] // self.patch_size[1]
+
+    @property
+    def effective_shift(self) -> int:
+        return self.shift_size if self.shift_size is not None else -(-self.window_size // 2)
+
+    @property
+    def num_block_outputs(self) -> int:
+        return sum(self.depths)
+
+    @property
+    def num_classes(self) -> int:
+        return len(self.action_names)
+
+    @property
+    def head_weights(self) -> list[float]:
+        """Eq. 6 weights, one per block output in stage-major order: 1 for the first block of a
+        stage, 1/sqrt(N) for the shifted (augmented) blocks, N = number of augmented features."""
+        n_aug = sum(d - 1 for d in self.depths)
+        w_aug = self.augmented_loss_weight
+        if w_aug is None:
+            w_aug = 1.0 / n_aug**0.5 if n_aug else 0.0
+        return [1.0 if n == 0 else w_aug for d in self.depths for n in range(d)]
+
+    @property
+    def image_key(self) -> str:
+        return next(iter(self.image_features))
+
+    # ---- lerobot hooks ------------------------------------------------------------------------
+    def set_dataset_feature_metadata(self, features: dict[str, dict]) -> None:
+        """Called by `make_policy` with the dataset's feature spec: take the action set from it."""
+        action = features.get(ACTION)
+        if action is None:
+            raise ValueError("the dataset has no `action` feature")
+        dtype = action.get("dtype")
+        if dtype not in ("int64", "int32"):
+            raise ValueError(
+                f"swinplus needs an integer class-index `action` feature, got dtype {dtype!r}"
+            )
+        if tuple(action.get("shape", ())) != (1,):
+            raise ValueError(f"the `action` feature must have shape (1,), got {action.get('shape')}")
+        names = action.get("names")
+        if isinstance(names, dict):  # some datasets nest names per axis
+            names = next(iter(names.values()))
+        if not names:
+            raise ValueError("the `action` feature needs `names` (the action set in class-index order)")
+        self.action_names = [str(n) for n in names]
+
+    def validate_features(self) -> None:
+        if not self.image_features:
+            raise ValueError("swinplus needs an image input feature (e.g. `observation.image`), found none")
+        if len(self.image_features) > 1:
+            raise ValueError(f"swinplus takes one image input, got {list(self.image_features)}")
+        shape = self.image_features[self.image_key].shape
+        if len(shape) != 3 or shape[0] != self.in_channels:
+            raise ValueError(
+                f"image feature `{self.image_key}` must be ({self.in_channels}, H, W), got {tuple(shape)}"
+            )
+        act = self.action_feature
+        if act is None:
+            raise ValueError("swinplus needs an `action` output feature")
+        if act.type is not FeatureType.ACTION or tuple(act.shape) != (1,):
+            raise ValueError(f"the `action` feature must have shape (1,), got {tuple(act.shape)}")
+        if self.num_classes < 2:
+            raise ValueError(f"`action_names` must list at least 2 classes, got {self.action_names!r}")
+
+    def get_optimizer_preset(self) -> AdamWConfig:
+        return AdamWConfig(
+            lr=self.optimizer_lr,
+            weight_decay=self.optimizer_weight_decay,
+            grad_clip_norm=self.optimizer_grad_clip_norm,
+        )
+
+    def get_scheduler_preset(self) -> None:
+        return None
+
+    @property
+    def observation_delta_indices(self) -> None:
+        return None
+
+    @property
+    def action_delta_indices(self) -> None:
+        return None
+
+    @property
+    def reward_delta_indices(self) -> None:
+        return None

@@ -1,0 +1,155 @@
+"""The paper's Preprocessor (section 3.2) as lerobot processor steps.
+
+Background Configurator: one background image per dataset, the per-pixel median of frames
+sampled evenly across the dataset. Walls and other static objects are in (almost) every frame and
+survive the median; Ms. Pac-Man, the ghosts and fruit move and are removed.
+
+Dynamic Object Extractor (Eq. 1): `p = f_c(i - b)`: subtract the background, then resize to the
+model input and normalise with per-channel statistics of the difference image. The difference is
+kept signed: a pellet that is in the background but already eaten shows up as a negative value,
+so no information about the board is thrown away.
+
+The background and the statistics are the step's state: they are saved as safetensors beside the
+checkpoint and restored by `from_pretrained`, so evaluation needs no dataset and sees exactly
+the transform used in training.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from lerobot.configs import PipelineFeatureType, PolicyFeature
+from lerobot.processor import (
+    ObservationProcessorStep,
+    PolicyAction,
+    PolicyProcessorPipeline,
+    ProcessorStepRegistry,
+)
+from lerobot.processor.factory import make_default_policy_processor_steps, make_policy_processor_pipelines
+from torch import Tensor
+from tqdm import tqdm
+
+from .configuration_swinplus import SwinPlusConfig
+
+logger = logging.getLogger(__name__)
+
+
+def compute_background(frames: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+    """Background Configurator on sampled frames `(T, 3, H, W)` in [0, 1].
+
+    Returns the background `(3, H, W)` (per-pixel median) and the per-channel mean and std `(3,)`
+    of the difference images `frames - background`, used to normalise the model input.
+    """
+    background = frames.median(dim=0).values
+    diff = frames - background
+    mean = diff.mean(dim=(0, 2, 3))
+    std = diff.std(dim=(0, 2, 3)).clamp_min(1e-3)
+    return background, mean, std
+
+
+def sample_dataset_frames(dataset_meta: Any, image_key: str, n_frames: int) -> Tensor:
+    """`(T, 3, H, W)` float frames in [0, 1], sampled evenly over a LeRobot dataset's frames."""
+    from lerobot.datasets import LeRobotDataset
+
+    dataset = LeRobotDataset(dataset_meta.repo_id, root=dataset_meta.root)
+    total = len(dataset)
+    indices = np.unique(np.linspace(0, total - 1, min(n_frames, total)).round().astype(int))
+    frames = []
+    for i in tqdm(indices, desc="swinplus background", unit="frame", leave=False):
+        img = dataset.hf_dataset[int(i)][image_key]  # (3, H, W) float in [0, 1] after lerobot's transform
+        if not isinstance(img, Tensor):  # a PIL image when no transform is set
+            img = torch.as_tensor(np.asarray(img)).permute(2, 0, 1).float() / 255.0
+        frames.append(img)
+    return torch.stack(frames)
+
+
+@ProcessorStepRegistry.register(name="swinplus_preprocessor")
+@dataclass
+class SwinPlusPreprocessorStep(ObservationProcessorStep):
+    """Background removal + resize + normalisation of one image key.
+
+    Input `(B, 3, H, W)` float in [0, 1] (uint8 is accepted and scaled), output
+    `(B, 3, input_size[0], input_size[1])` float32.
+    """
+
+    image_key: str = "observation.image"
+    input_size: tuple[int, int] = (252, 234)
+    background: Tensor | None = field(default=None, repr=False)
+    mean: Tensor | None = field(default=None, repr=False)
+    std: Tensor | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        self.input_size = (int(self.input_size[0]), int(self.input_size[1]))
+
+    def _state_on(self, ref: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        if self.background is None or self.mean is None or self.std is None:
+            raise RuntimeError(
+                "swinplus_preprocessor has no background: build the processors from a dataset "
+                "(lerobot-train does) or load them from a checkpoint with from_pretrained"
+            )
+        if self.background.device != ref.device:
+            # Cache on the input's device: the step runs after the device step.
+            self.background, self.mean, self.std = (t.to(ref.device) for t in (self.background, self.mean, self.std))
+        return self.background, self.mean, self.std
+
+    def observation(self, observation: dict[str, Any]) -> dict[str, Any]:
+        img = observation[self.image_key]
+        if img.dtype == torch.uint8:
+            img = img.float() / 255.0
+        background, mean, std = self._state_on(img)
+        diff = img.float() - background  # Eq. 1, (B, 3, H, W)
+        if diff.shape[-2:] != self.input_size:
+            diff = F.interpolate(diff, size=self.input_size, mode="bilinear", align_corners=False)
+        observation[self.image_key] = (diff - mean[:, None, None]) / std[:, None, None]
+        return observation
+
+    def get_config(self) -> dict[str, Any]:
+        return {"image_key": self.image_key, "input_size": list(self.input_size)}
+
+    def state_dict(self) -> dict[str, Tensor]:
+        if self.background is None:
+            return {}
+        return {"background": self.background.cpu(), "mean": self.mean.cpu(), "std": self.std.cpu()}
+
+    def load_state_dict(self, state: dict[str, Tensor]) -> None:
+        self.background, self.mean, self.std = state["background"], state["mean"], state["std"]
+
+    def transform_features(
+        self, features: dict[PipelineFeatureType, dict[str, PolicyFeature]]
+    ) -> dict[PipelineFeatureType, dict[str, PolicyFeature]]:
+        obs = features.get(PipelineFeatureType.OBSERVATION, {})
+        if self.image_key in obs:
+            ft = obs[self.image_key]
+            obs[self.image_key] = PolicyFeature(type=ft.type, shape=(ft.shape[0], *self.input_size))
+        return features
+
+
+def make_swinplus_pre_post_processors(
+    config: SwinPlusConfig,
+    dataset_stats: dict[str, dict[str, Tensor]] | None = None,
+    dataset_meta: Any | None = None,
+) -> tuple[
+    PolicyProcessorPipeline[dict[str, Any], dict[str, Any]],
+    PolicyProcessorPipeline[PolicyAction, PolicyAction],
+]:
+    """Rename -> batch -> device -> normalise (identity) -> swinplus Preprocessor; and
+    unnormalise (identity) -> cpu. The background comes from `dataset_meta` (lerobot-train sets
+    `config._runtime_dataset_meta` in `make_policy`); without one, the step is left empty and
+    must be filled by `load_state_dict` / `from_pretrained`.
+    """
+    dataset_meta = dataset_meta or getattr(config, "_runtime_dataset_meta", None)
+    step = SwinPlusPreprocessorStep(image_key=config.image_key, input_size=config.input_size)
+    if dataset_meta is not None:
+        frames = sample_dataset_frames(dataset_meta, config.image_key, config.background_frames)
+        step.background, step.mean, step.std = compute_background(frames)
+        logger.info(f"swinplus background computed from {len(frames)} frames of {dataset_meta.repo_id}")
+    s = make_default_policy_processor_steps(config, dataset_stats)
+    return make_policy_processor_pipelines(
+        input_steps=[s.rename_observations, s.add_batch_dim, s.to_device, s.normalize, step],
+        output_steps=[s.unnormalize, s.to_cpu],
+    )

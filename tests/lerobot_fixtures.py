@@ -1,0 +1,69 @@
+"""Tiny LeRobot datasets of real ALE Ms. Pac-Man frames, built by the tests themselves."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+from dataset_tools.agc_layout import PAPER_ACTIONS
+
+FEATURES = {
+    "observation.image": {"dtype": "image", "shape": (210, 160, 3), "names": ["height", "width", "channel"]},
+    "action": {"dtype": "int64", "shape": (1,), "names": list(PAPER_ACTIONS)},
+    "next.reward": {"dtype": "float32", "shape": (1,), "names": None},
+    "next.done": {"dtype": "bool", "shape": (1,), "names": None},
+}
+
+
+def play_frames(n_frames: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`n_frames` screens `(T, 210, 160, 3)` uint8 from ALE Ms. Pac-Man with random paper actions.
+
+    Returns (screens, class indices `(T,)` int64, rewards `(T,)` float32). Actions are held for 8
+    decisions so the frames look like play, not jitter.
+    """
+    import ale_py
+
+    gym.register_envs(ale_py)
+    env = gym.make("ALE/MsPacman-v5", repeat_action_probability=0.0, full_action_space=False)
+    meanings = env.unwrapped.get_action_meanings()
+    ale_ids = [meanings.index(name) for name in PAPER_ACTIONS]
+    rng = np.random.default_rng(seed)
+    obs, _ = env.reset(seed=seed)
+    screens, actions, rewards = [], [], []
+    a = 0
+    for t in range(n_frames):
+        if t % 8 == 0:
+            a = int(rng.integers(len(PAPER_ACTIONS)))
+        screens.append(obs)
+        actions.append(a)
+        obs, r, term, trunc, _ = env.step(ale_ids[a])
+        rewards.append(r)
+        if term or trunc:
+            obs, _ = env.reset()
+    env.close()
+    return np.stack(screens), np.asarray(actions, np.int64), np.asarray(rewards, np.float32)
+
+
+def make_mspacman_dataset(root: Path, n_frames: int = 48, n_episodes: int = 3, repo_id: str = "local/mspacman"):
+    """Write a LeRobot dataset of `n_frames` Ms. Pac-Man frames split into `n_episodes` episodes."""
+    from lerobot.datasets import LeRobotDataset
+
+    screens, actions, rewards = play_frames(n_frames)
+    ds = LeRobotDataset.create(repo_id, fps=15, features=FEATURES, root=root, use_videos=False)
+    bounds = np.linspace(0, n_frames, n_episodes + 1).astype(int)
+    for e in range(n_episodes):
+        for t in range(bounds[e], bounds[e + 1]):
+            ds.add_frame(
+                {
+                    "observation.image": screens[t],
+                    "action": np.array([actions[t]], dtype=np.int64),
+                    "next.reward": np.array([rewards[t]], dtype=np.float32),
+                    "next.done": np.array([t == bounds[e + 1] - 1]),
+                    "task": "mspacman",
+                }
+            )
+        ds.save_episode()
+    ds.finalize()
+    return ds

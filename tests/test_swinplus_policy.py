@@ -1,0 +1,134 @@
+"""The swinplus policy: config validation, Eq. 6 loss, gradients, processors and save/load."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import torch
+import torch.nn.functional as F
+from lerobot.configs import FeatureType, PolicyFeature
+from lerobot.datasets import LeRobotDatasetMetadata
+from lerobot.policies.factory import make_policy, make_pre_post_processors
+
+from lerobot_swinplus import SwinPlusConfig, SwinPlusPolicy
+from lerobot_swinplus.processor_swinplus import SwinPlusPreprocessorStep
+
+ACTIONS = ["UP", "RIGHT", "LEFT", "DOWN"]
+
+
+def make_config(**kwargs) -> SwinPlusConfig:
+    return SwinPlusConfig(
+        device="cpu",
+        action_names=ACTIONS,
+        input_features={"observation.image": PolicyFeature(FeatureType.VISUAL, (3, 210, 160))},
+        output_features={"action": PolicyFeature(FeatureType.ACTION, (1,))},
+        **kwargs,
+    )
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"patch_size": (17, 13)}, "patch_size"),
+        ({"num_heads": (3, 4)}, "num_heads"),
+        ({"window_size": 0}, "window_size"),
+        ({"embed_dims": (32, 64)}, "embed_dims"),
+        ({"dropout": 1.5}, "dropout"),
+        ({"inference_head": "best"}, "inference_head"),
+        ({"depths": (3,)}, "depths"),
+    ],
+)
+def test_invalid_config_raises(kwargs: dict, field: str) -> None:
+    with pytest.raises(ValueError, match=field):
+        make_config(**kwargs)
+
+
+def test_table3_defaults() -> None:
+    cfg = make_config()
+    assert cfg.input_size == (252, 234) and cfg.patch_size == (18, 13) and cfg.token_grid == (14, 18)
+    assert cfg.embed_dims == (32, 128) and cfg.depths == (3, 3) and cfg.num_heads == (4, 4)
+    assert cfg.window_size == 3 and cfg.dropout == 0.5 and cfg.optimizer_lr == 3e-4
+    assert cfg.get_optimizer_preset().lr == 3e-4 and cfg.push_to_hub is False
+    assert cfg.normalization_mapping["ACTION"].value == "IDENTITY"
+
+
+def test_validate_features_errors() -> None:
+    cfg = make_config()
+    cfg.input_features = {}
+    with pytest.raises(ValueError, match="image"):
+        cfg.validate_features()
+    with pytest.raises(ValueError, match="integer class-index"):
+        make_config().set_dataset_feature_metadata({"action": {"dtype": "float32", "shape": (1,), "names": ACTIONS}})
+    with pytest.raises(ValueError, match="names"):
+        make_config().set_dataset_feature_metadata({"action": {"dtype": "int64", "shape": (1,), "names": None}})
+
+
+def test_loss_weights_eq6() -> None:
+    cfg = make_config()
+    assert cfg.head_weights == [1.0, 0.5, 0.5, 1.0, 0.5, 0.5]  # 1/sqrt(4) for the 4 shifted blocks
+    torch.manual_seed(0)
+    policy = SwinPlusPolicy(cfg).eval()
+    batch = {"observation.image": torch.randn(4, 3, 252, 234), "action": torch.tensor([0, 1, 2, 3])}
+    loss, info = policy.forward(batch)
+    logits = policy.head_logits(batch)
+    expected = sum(w * F.cross_entropy(lg, batch["action"]) for w, lg in zip(cfg.head_weights, logits, strict=True))
+    assert torch.allclose(loss, expected, atol=1e-5)
+    assert {f"loss_h{k}" for k in range(6)} | {f"acc_h{k}" for k in range(6)} | {"acc", "loss_total"} <= set(info)
+
+
+def test_every_parameter_gets_a_gradient() -> None:
+    torch.manual_seed(0)
+    policy = SwinPlusPolicy(make_config()).train()
+    batch = {"observation.image": torch.randn(4, 3, 252, 234), "action": torch.tensor([[0], [1], [2], [3]])}
+    loss, _ = policy.forward(batch)
+    loss.backward()
+    for name, p in policy.named_parameters():
+        assert p.grad is not None, name
+        assert torch.isfinite(p.grad).all() and p.grad.abs().sum() > 0, name
+
+
+def test_select_action_shape_and_dtype() -> None:
+    policy = SwinPlusPolicy(make_config()).eval()
+    action = policy.select_action({"observation.image": torch.randn(3, 3, 252, 234)})
+    assert action.shape == (3, 1) and action.dtype == torch.int64
+    assert ((action >= 0) & (action < 4)).all()
+
+
+def test_preprocessor_step_eq1() -> None:
+    bg = torch.rand(3, 210, 160)
+    step = SwinPlusPreprocessorStep(background=bg, mean=torch.zeros(3), std=torch.ones(3))
+    out = step.observation({"observation.image": bg[None].clone()})["observation.image"]
+    assert out.shape == (1, 3, 252, 234)
+    assert out.abs().max() < 1e-6  # the background alone leaves nothing
+
+
+def test_save_load_round_trip(mspacman_dataset: Path, tmp_path: Path) -> None:
+    """make_policy from a dataset, save, reload: bit-identical actions and the same background."""
+    meta = LeRobotDatasetMetadata("local/mspacman", root=mspacman_dataset)
+    cfg = SwinPlusConfig(device="cpu")
+    policy = make_policy(cfg, ds_meta=meta).eval()
+    assert policy.config.action_names == ACTIONS
+    pre, post = make_pre_post_processors(cfg, dataset_stats=meta.stats)
+    out = tmp_path / "pretrained_model"
+    policy.save_pretrained(out)
+    pre.save_pretrained(out)
+    post.save_pretrained(out)
+
+    from lerobot.datasets import LeRobotDataset
+
+    frames = torch.stack([LeRobotDataset("local/mspacman", root=mspacman_dataset)[i]["observation.image"] for i in range(8)])
+    with torch.no_grad():
+        before = post(policy.select_action(pre({"observation.image": frames.clone()})))
+
+    reloaded = SwinPlusPolicy.from_pretrained(out).eval()
+    pre2, post2 = make_pre_post_processors(reloaded.config, pretrained_path=str(out))
+    with torch.no_grad():
+        after = post2(reloaded.select_action(pre2({"observation.image": frames.clone()})))
+    assert torch.equal(before, after) and after.dtype == torch.int64 and after.shape == (8, 1)
+
+    step, step2 = pre.steps[-1], pre2.steps[-1]
+    assert torch.equal(step.background, step2.background) and step2.background.shape == (3, 210, 160)
+    for name, p in policy.state_dict().items():
+        assert torch.equal(p, reloaded.state_dict()[name]), name
+    assert reloaded.config.action_names == ACTIONS
