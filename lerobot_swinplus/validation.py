@@ -1,0 +1,84 @@
+"""Held-out accuracy of every Action model head, for choosing `inference_head`.
+
+Uses lerobot-train's own split rule (`--dataset.eval_split`): the last ceil(n * split) episodes of
+each task are held out. Run on a checkpoint:
+
+    python -m lerobot_swinplus.validation CKPT/pretrained_model --dataset.root DIR --eval-split 0.1
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import torch
+from lerobot.datasets import LeRobotDataset, LeRobotDatasetMetadata
+from lerobot.policies.factory import make_pre_post_processors
+from tqdm import tqdm
+
+from .modeling_swinplus import SwinPlusPolicy, combine_heads
+
+
+def heldout_episodes(meta: LeRobotDatasetMetadata, eval_split: float) -> list[int]:
+    """The episodes lerobot-train holds out for `eval_split` (see `make_train_eval_datasets`)."""
+    by_task: dict[str, list[int]] = {}
+    for ep, tasks in enumerate(meta.episodes["tasks"]):
+        by_task.setdefault(tasks[0] if tasks else "", []).append(ep)
+    held = []
+    for eps in by_task.values():
+        held.extend(eps[len(eps) - math.ceil(len(eps) * eval_split) :])
+    return held
+
+
+@torch.no_grad()
+def head_accuracies(
+    checkpoint: Path, repo_id: str, root: Path, episodes: list[int], batch_size: int = 64
+) -> dict[str, Any]:
+    """Accuracy of each head, of the heads' mean and of the configured `inference_head` on `episodes`."""
+    policy = SwinPlusPolicy.from_pretrained(checkpoint).eval()
+    pre, _ = make_pre_post_processors(policy.config, pretrained_path=str(checkpoint))
+    dataset = LeRobotDataset(repo_id, root=root, episodes=episodes)
+    loader = torch.utils.data.DataLoader(dataset, batch_size=batch_size, shuffle=False, num_workers=0)
+    n_heads = policy.config.num_block_outputs
+    correct = torch.zeros(n_heads + 2)
+    total = 0
+    for batch in tqdm(loader, desc="held-out accuracy", unit="batch", leave=False):
+        target = batch["action"].reshape(-1)
+        logits = policy.head_logits(pre({"observation.image": batch["observation.image"]}))
+        preds = [lg.argmax(-1) for lg in logits]
+        preds.append(combine_heads(logits, "mean").argmax(-1))
+        preds.append(combine_heads(logits, policy.config.inference_head).argmax(-1))
+        correct += torch.tensor([(p.cpu() == target).sum().item() for p in preds], dtype=torch.float)
+        total += target.numel()
+    acc = (correct / max(total, 1)).tolist()
+    return {
+        "frames": total,
+        "episodes": episodes,
+        "heads": {f"h{k}": acc[k] for k in range(n_heads)},
+        "mean": acc[n_heads],
+        "inference_head": policy.config.inference_head,
+        "selected": acc[n_heads + 1],
+    }
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("checkpoint", type=Path, help="a pretrained_model folder")
+    parser.add_argument("--dataset.root", dest="root", type=Path, required=True)
+    parser.add_argument("--dataset.repo_id", dest="repo_id", default="local/mspacman")
+    parser.add_argument("--eval-split", type=float, default=0.1)
+    parser.add_argument("--output", type=Path, help="write the figures as JSON here")
+    args = parser.parse_args(argv)
+    meta = LeRobotDatasetMetadata(args.repo_id, root=args.root)
+    result = head_accuracies(args.checkpoint, args.repo_id, args.root, heldout_episodes(meta, args.eval_split))
+    text = json.dumps(result, indent=2)
+    print(text)
+    if args.output:
+        args.output.write_text(text)
+
+
+if __name__ == "__main__":
+    main()
