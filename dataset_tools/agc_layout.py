@@ -119,8 +119,20 @@ def write_trajectory(
     sdir.mkdir(parents=True, exist_ok=True)
     for k, screen in enumerate(screens):
         write_screen(sdir / f"{k}.png", screen)
+    write_trajectory_text(root, game, traj_id, rows, dialect)
+
+
+def write_trajectory_text(
+    root: Path, game: str, traj_id: int, rows: Sequence[AgcRow], dialect: str = "v2"
+) -> Path:
+    """Write only the trajectory file, through a temporary name, for writers that stream the screens.
+
+    Call it after every screen of the trajectory is on disk: a reader takes the `.txt` to mean the
+    trajectory is complete. Returns the path written.
+    """
     tpath = trajectory_path(root, game, traj_id)
     tpath.parent.mkdir(parents=True, exist_ok=True)
     tmp = tpath.with_suffix(".txt.partial")
     tmp.write_text(format_rows(traj_id, rows, dialect))
     os.replace(tmp, tpath)
+    return tpath

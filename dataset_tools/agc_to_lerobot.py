@@ -1,0 +1,330 @@
+"""agc-to-lerobot: convert Atari Grand Challenge trajectories into a LeRobot dataset.
+
+    agc-to-lerobot AGC_ROOT --game mspacman --output OUT_DIR [--repo-id local/agc_mspacman]
+        [--actions UP,RIGHT,LEFT,DOWN] [--stride 1] [--fps F] [--trajectories 3,7 | --max-trajectories N]
+        [--min-score S] [--workers N] [--storage image|video] [--recompress LEVEL] [--strict]
+        [--overwrite]
+
+One trajectory becomes one episode; format, action-set rule, dialects, quirks and the summary are
+documented in docs/dataset.md. `convert()` is the same thing as a function.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import signal
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from dataset_tools.agc_actions import ActionSet
+from dataset_tools.agc_episode import EpisodePlan, plan_episode
+from dataset_tools.agc_errors import AgcError, AgcInputError
+from dataset_tools.agc_layout import PAPER_ACTIONS, screens_dir, trajectory_path
+from dataset_tools.agc_parser import count_screens, read_trajectory, repair_trajectory
+from dataset_tools.agc_summary import SUMMARY_FILE, SummaryBuilder
+from dataset_tools.atomic_dir import atomic_dir, check_destination
+
+logger = logging.getLogger("agc-to-lerobot")
+
+AGC_FPS = 60  # AGC records every emulator frame
+STORAGES = ("image", "video")
+
+
+def resolve_fps(stride: int, fps: int | None) -> int:
+    """`fps` if given, else 60 / stride, which must then be an integer (lerobot stores an int)."""
+    if stride < 1:
+        raise AgcInputError(f"--stride must be >= 1, got {stride}")
+    if fps is not None:
+        if fps < 1:
+            raise AgcInputError(f"--fps must be >= 1, got {fps}")
+        return fps
+    if AGC_FPS % stride:
+        raise AgcInputError(
+            f"60 fps / stride {stride} is not a whole number of frames per second: pass --fps"
+        )
+    return AGC_FPS // stride
+
+
+def available_trajectories(agc_root: Path, game: str) -> list[int]:
+    """Ids of `<root>/trajectories/<game>/<N>.txt`, ascending."""
+    if not agc_root.is_dir():
+        raise AgcInputError("AGC root is not a folder", agc_root)
+    tdir = agc_root / "trajectories" / game
+    if not tdir.is_dir():
+        games = sorted(p.name for p in (agc_root / "trajectories").glob("*") if p.is_dir())
+        have = f"games here: {', '.join(games)}" if games else "no trajectories/<game>/ folder here"
+        raise AgcInputError(f"no trajectories for game {game!r} ({have})", tdir)
+    # Only canonical names: `007.txt` would not match the screens folder `7/` that `<N>` names.
+    return sorted(int(p.stem) for p in tdir.glob("*.txt") if p.stem.isdigit() and str(int(p.stem)) == p.stem)
+
+
+def _check_paths(agc_root: Path, output: Path) -> None:
+    """Refuse outputs that would write into, or (with --overwrite) delete, the input."""
+    root, out = agc_root.resolve(), output.resolve()
+    if out == root or root.is_relative_to(out):
+        raise AgcInputError("output would contain or replace the AGC input", output)
+    for sub in ("trajectories", "screens"):
+        if out.is_relative_to(root / sub):
+            raise AgcInputError(f"output may not be inside the AGC {sub}/ folder", output)
+
+
+def _plan_all(
+    agc_root: Path,
+    game: str,
+    ids: Sequence[int],
+    actions: ActionSet,
+    stride: int,
+    max_trajectories: int | None,
+    min_score: float | None,
+    strict: bool,
+    summary: SummaryBuilder,
+) -> list[EpisodePlan]:
+    """Read, repair and plan trajectories in `ids` order until `max_trajectories` are kept."""
+    plans: list[EpisodePlan] = []
+    for tid in ids:
+        raw = read_trajectory(trajectory_path(agc_root, game, tid))
+        sdir = screens_dir(agc_root, game, tid)
+        traj, repairs = repair_trajectory(raw, count_screens(sdir), sdir, strict=strict)
+        summary.add_read(raw, repairs)
+        for note in repairs.notes:
+            logger.warning("%s: %s", raw.path, note)
+        plan = plan_episode(traj, actions, stride)
+        if min_score is not None and plan.score < min_score:
+            summary.add_skipped(plan, "min_score")
+        elif len(plan) == 0:
+            summary.add_skipped(plan, "no_kept_frames")
+        else:
+            summary.add_converted(plan)
+            plans.append(plan)
+            if max_trajectories is not None and len(plans) >= max_trajectories:
+                break
+    return plans
+
+
+def convert(
+    agc_root: Path | str,
+    game: str,
+    output: Path | str,
+    *,
+    repo_id: str | None = None,
+    actions: Sequence[str] = PAPER_ACTIONS,
+    stride: int = 1,
+    trajectories: Sequence[int] | None = None,
+    max_trajectories: int | None = None,
+    min_score: float | None = None,
+    workers: int | None = None,
+    storage: str = "image",
+    overwrite: bool = False,
+    fps: int | None = None,
+    strict: bool = False,
+    recompress: int | None = None,
+    progress: bool = True,
+) -> dict:
+    """Convert the AGC trajectories of `game` under `agc_root` into a LeRobot dataset at `output`.
+
+    Args:
+        repo_id: the dataset's repo id (default `local/agc_<game>`).
+        actions: kept ALE action names, in class-index order.
+        stride: keep every stride-th frame; fps: dataset fps (default 60 / stride).
+        trajectories: convert these ids (in this order); max_trajectories: the first N kept ones.
+        min_score: skip trajectories whose score (sum of repaired rewards) is below this.
+        workers: screen decode processes (default: all cores; 0: decode in this process).
+        storage: "image" (lossless PNG in parquet) or "video".
+        overwrite: replace an existing `output`.
+        strict: treat the release's known quirks as errors instead of repairing them.
+        recompress: re-encode screens at this PNG level (0-9) instead of storing their bytes.
+        progress: show a progress bar over frames (on a terminal).
+
+    Returns:
+        The summary (docs/dataset.md), also written to `output/meta/agc_summary.json`.
+
+    Raises:
+        AgcError: bad arguments or bad input, naming the file and line; `output` is untouched.
+    """
+    t0 = time.perf_counter()
+    agc_root, output = Path(agc_root), Path(output)
+    repo_id = repo_id or f"local/agc_{game}"
+    action_set = ActionSet(actions)
+    fps = resolve_fps(stride, fps)
+    if storage not in STORAGES:
+        raise AgcInputError(f"--storage must be one of {', '.join(STORAGES)}, got {storage!r}")
+    if trajectories is not None and max_trajectories is not None:
+        raise AgcInputError("--trajectories and --max-trajectories exclude each other")
+    if max_trajectories is not None and max_trajectories < 1:
+        raise AgcInputError(f"--max-trajectories must be >= 1, got {max_trajectories}")
+    if recompress is not None and not 0 <= recompress <= 9:
+        raise AgcInputError(f"--recompress must be a PNG level 0-9, got {recompress}")
+    from dataset_tools.agc_pipeline import (
+        default_workers,
+        write_episodes,
+    )  # imports lerobot: after arg checks
+
+    workers = default_workers() if workers is None else workers
+    if workers < 0:
+        raise AgcInputError(f"--workers must be >= 0, got {workers}")
+    check_destination(output, overwrite)
+    _check_paths(agc_root, output)
+
+    available = available_trajectories(agc_root, game)
+    if trajectories is not None:
+        have = set(available)
+        ids = list(dict.fromkeys(trajectories))
+        for tid in ids:
+            if tid not in have:
+                raise AgcInputError(f"trajectory {tid} not found", trajectory_path(agc_root, game, tid))
+    else:
+        ids = available
+    summary = SummaryBuilder(actions=action_set, found=len(available))
+    plans = _plan_all(agc_root, game, ids, action_set, stride, max_trajectories, min_score, strict, summary)
+    if not plans:
+        raise AgcInputError(
+            f"nothing to convert: {summary.read} trajectories read, none with kept frames "
+            f"(skipped: {summary.skipped})",
+            agc_root / "trajectories" / game,
+        )
+
+    from tqdm import tqdm
+
+    n_frames = sum(len(p) for p in plans)
+    with (
+        atomic_dir(output, overwrite) as (build, _scratch),
+        tqdm(total=n_frames, unit="frame", disable=None if progress else True, file=sys.stderr) as bar,
+    ):
+        stats = write_episodes(
+            plans,
+            agc_root=agc_root,
+            game=game,
+            root=build,
+            repo_id=repo_id,
+            fps=fps,
+            action_names=action_set.names,
+            storage=storage,
+            workers=workers,
+            recompress=recompress,
+            on_frames=bar.update,
+        )
+        summary.screens_resized = stats.screens_resized
+        summary.screens_reencoded = stats.screens_reencoded
+        seconds = time.perf_counter() - t0
+        result = summary.to_dict(
+            tool="agc-to-lerobot",
+            game=game,
+            agc_root=str(agc_root.absolute()),
+            output=str(output.absolute()),
+            repo_id=repo_id,
+            storage=storage,
+            stride=stride,
+            fps=fps,
+            min_score=min_score,
+            strict=strict,
+            workers=workers,
+            seconds=round(seconds, 3),
+            frames_per_second=round(n_frames / seconds, 1),
+        )
+        (build / "meta" / SUMMARY_FILE).write_text(json.dumps(result, indent=2) + "\n")
+    return result
+
+
+def _int_list(text: str) -> list[int]:
+    try:
+        ids = [int(t) for t in text.split(",") if t.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated trajectory ids, got {text!r}") from None
+    if not ids:
+        raise argparse.ArgumentTypeError("expected at least one trajectory id")
+    return ids
+
+
+def _name_list(text: str) -> list[str]:
+    return [t.strip() for t in text.split(",") if t.strip()]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="agc-to-lerobot",
+        description="Convert Atari Grand Challenge (v1 or v2) trajectories into a LeRobot dataset, "
+        "one episode per trajectory. See docs/dataset.md.",
+    )
+    p.add_argument("agc_root", type=Path, help="folder holding trajectories/ and screens/")
+    p.add_argument("--game", required=True, help="AGC game folder name, e.g. mspacman (also the task string)")
+    p.add_argument("--output", required=True, type=Path, help="dataset folder to create")
+    p.add_argument("--repo-id", default=None, help="dataset repo id (default local/agc_<game>)")
+    p.add_argument(
+        "--actions",
+        type=_name_list,
+        default=list(PAPER_ACTIONS),
+        help="kept ALE action names in class order (default UP,RIGHT,LEFT,DOWN); FIRE variants fold "
+        "onto their direction, frames with other actions are dropped",
+    )
+    p.add_argument("--stride", type=int, default=1, help="keep every k-th frame (AGC is 60 fps)")
+    p.add_argument("--fps", type=int, default=None, help="dataset fps (default 60 / stride)")
+    sel = p.add_mutually_exclusive_group()
+    sel.add_argument("--trajectories", type=_int_list, default=None, help="only these ids, e.g. 3,7")
+    sel.add_argument("--max-trajectories", type=int, default=None, help="the first N converted trajectories")
+    p.add_argument("--min-score", type=float, default=None, help="skip trajectories scoring below S")
+    p.add_argument("--workers", type=int, default=None, help="screen decode processes (default: all cores)")
+    p.add_argument("--storage", choices=STORAGES, default="image", help="image (default, lossless) or video")
+    p.add_argument(
+        "--recompress",
+        type=int,
+        default=None,
+        metavar="LEVEL",
+        help="re-encode screens at this PNG level 0-9 (smaller, slower) instead of storing their bytes",
+    )
+    p.add_argument("--strict", action="store_true", help="known release quirks are errors, not repairs")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing output folder")
+    return p
+
+
+def _raise_interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """The console script: prints the summary as JSON; user errors print one line and return 2."""
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="agc-to-lerobot: %(levelname)s: %(message)s")
+    from dataset_tools.agc_screens import quiet_opencv
+
+    quiet_opencv()  # this process is ours: bad screens are reported by our one-line errors
+    # `kill` (SIGTERM) unwinds like Ctrl-C, so that the temporary output is removed on the way out.
+    previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+    try:
+        summary = convert(
+            args.agc_root,
+            args.game,
+            args.output,
+            repo_id=args.repo_id,
+            actions=args.actions,
+            stride=args.stride,
+            trajectories=args.trajectories,
+            max_trajectories=args.max_trajectories,
+            min_score=args.min_score,
+            workers=args.workers,
+            storage=args.storage,
+            overwrite=args.overwrite,
+            fps=args.fps,
+            strict=args.strict,
+            recompress=args.recompress,
+        )
+    except AgcError as e:
+        print(f"agc-to-lerobot: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"agc-to-lerobot: interrupted; nothing was written to {args.output}", file=sys.stderr)
+        return 130
+    except OSError as e:  # disk full, permissions: not a bug, but not the input's fault either
+        print(f"agc-to-lerobot: error: {e}", file=sys.stderr)
+        return 1
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    print(json.dumps(summary, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
