@@ -7,4 +7,9 @@ from .configuration_swinplus import SwinPlusConfig
 from .modeling_swinplus import SwinPlusPolicy
 from .processor_swinplus import SwinPlusPreprocessorStep, make_swinplus_pre_post_processors
 
-__all__ = ["SwinPlusConfig", "SwinPlusPolicy", "SwinPlusPreprocessorStep", "make_swinplus_pre_post_processors"]
+__all__ = [
+    "SwinPlusConfig",
+    "SwinPlusPolicy",
+    "SwinPlusPreprocessorStep",
+    "make_swinplus_pre_post_processors",
+]

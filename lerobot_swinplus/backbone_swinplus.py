@@ -51,7 +51,9 @@ class WindowAttention(nn.Module):
     same thing and can keep the attention weights (`keep_weights`) for inspection.
     """
 
-    def __init__(self, dim: int, num_heads: int, window: int, attn_dropout: float = 0.0, proj_dropout: float = 0.0):
+    def __init__(
+        self, dim: int, num_heads: int, window: int, attn_dropout: float = 0.0, proj_dropout: float = 0.0
+    ):
         super().__init__()
         self.num_heads = num_heads
         self.head_dim = dim // num_heads
@@ -79,11 +81,16 @@ class WindowAttention(nn.Module):
         qkv = self.qkv(x).view(b, nw, n, 3, self.num_heads, self.head_dim).permute(3, 0, 1, 4, 2, 5)
         q, k, v = qkv.unbind(0)
         bias = self.relative_position_bias()[None]  # (1, heads, N, N)
-        if mask is not None:
-            bias = bias + mask[:, None]  # (nW, heads, N, N), broadcast over B
+        bias = bias + mask[:, None] if mask is not None else bias.expand(nw, -1, -1, -1)  # (nW, heads, N, N)
         dropout = self.attn_dropout if self.training else 0.0
         if self.fused and not self.keep_weights:
-            out = F.scaled_dot_product_attention(q, k, v, attn_mask=bias, dropout_p=dropout)
+            # 4-D (B, nW*heads, N, d) with a mask broadcast over B: the layout SDPA's fused CPU
+            # kernels take (5-D inputs fall back to the math path).
+            q, k, v = (t.reshape(b, nw * self.num_heads, n, self.head_dim) for t in (q, k, v))
+            out = F.scaled_dot_product_attention(
+                q, k, v, attn_mask=bias.reshape(1, nw * self.num_heads, n, n), dropout_p=dropout
+            )
+            out = out.view(b, nw, self.num_heads, n, self.head_dim)
         else:
             scores = (q * self.head_dim**-0.5) @ k.transpose(-2, -1) + bias
             weights = scores.softmax(dim=-1)
@@ -133,7 +140,11 @@ class SwinPlusBlock(nn.Module):
         self.norm2 = nn.LayerNorm(dim)
         hidden = int(dim * mlp_ratio)
         self.mlp = nn.Sequential(
-            nn.Linear(dim, hidden), nn.GELU(), nn.Dropout(proj_dropout), nn.Linear(hidden, dim), nn.Dropout(proj_dropout)
+            nn.Linear(dim, hidden),
+            nn.GELU(),
+            nn.Dropout(proj_dropout),
+            nn.Linear(hidden, dim),
+            nn.Dropout(proj_dropout),
         )
         h, w = grid
         if not use_padding_mask:

@@ -109,7 +109,9 @@ class SwinPlusConfig(PreTrainedConfig):
                 f"`embed_dims`, `depths` and `num_heads` need one entry per stage, got "
                 f"{self.embed_dims!r}, {self.depths!r}, {self.num_heads!r}"
             )
-        for (h, p), axis in zip(zip(self.input_size, self.patch_size, strict=True), ("height", "width"), strict=True):
+        for (h, p), axis in zip(
+            zip(self.input_size, self.patch_size, strict=True), ("height", "width"), strict=True
+        ):
             if h % p:
                 raise ValueError(
                     f"`patch_size` {self.patch_size} must divide `input_size` {self.input_size} "
@@ -125,9 +127,7 @@ class SwinPlusConfig(PreTrainedConfig):
             if dim < 1 or heads < 1 or depth < 1:
                 raise ValueError(f"stage {stage}: dims, heads and depths must be >= 1")
             if dim % heads:
-                raise ValueError(
-                    f"`num_heads[{stage}]`={heads} must divide `embed_dims[{stage}]`={dim}"
-                )
+                raise ValueError(f"`num_heads[{stage}]`={heads} must divide `embed_dims[{stage}]`={dim}")
         for stage in range(1, len(self.embed_dims)):
             # Patch merging concatenates 2x2 neighbours: the dim grows 4x (32 -> 128).
             if self.embed_dims[stage] != 4 * self.embed_dims[stage - 1]:
@@ -188,9 +188,7 @@ class SwinPlusConfig(PreTrainedConfig):
             raise ValueError("the dataset has no `action` feature")
         dtype = action.get("dtype")
         if dtype not in ("int64", "int32"):
-            raise ValueError(
-                f"swinplus needs an integer class-index `action` feature, got dtype {dtype!r}"
-            )
+            raise ValueError(f"swinplus needs an integer class-index `action` feature, got dtype {dtype!r}")
         if tuple(action.get("shape", ())) != (1,):
             raise ValueError(f"the `action` feature must have shape (1,), got {action.get('shape')}")
         names = action.get("names")

@@ -69,7 +69,9 @@ def run(cmd: list[str], log_file: Path) -> str:
         proc = subprocess.run(cmd, stdout=f, stderr=subprocess.STDOUT, text=True, env=env)
     text = log_file.read_text()
     if proc.returncode != 0:
-        raise SystemExit(f"stage failed ({proc.returncode}): {' '.join(cmd)}\n--- {log_file} ---\n{text[-4000:]}")
+        raise SystemExit(
+            f"stage failed ({proc.returncode}): {' '.join(cmd)}\n--- {log_file} ---\n{text[-4000:]}"
+        )
     return text
 
 
@@ -121,7 +123,12 @@ def plot_scores(scores: dict[str, list[float]], path: Path) -> None:
     fig, ax = plt.subplots(figsize=(7, 4))
     ax.boxplot(list(scores.values()), tick_labels=list(scores.keys()), showmeans=True)
     for i, vals in enumerate(scores.values(), start=1):
-        ax.scatter(np.full(len(vals), i) + np.random.default_rng(i).uniform(-0.1, 0.1, len(vals)), vals, s=8, alpha=0.5)
+        ax.scatter(
+            np.full(len(vals), i) + np.random.default_rng(i).uniform(-0.1, 0.1, len(vals)),
+            vals,
+            s=8,
+            alpha=0.5,
+        )
     ax.set(ylabel="game score", title="Ms. Pac-Man score per episode (same seeds)")
     ax.grid(alpha=0.3, axis="y")
     fig.tight_layout()
@@ -131,7 +138,13 @@ def plot_scores(scores: dict[str, list[float]], path: Path) -> None:
 
 def score_stats(scores: list[float]) -> dict[str, float]:
     a = np.asarray(scores, dtype=float)
-    return {"mean": float(a.mean()), "std": float(a.std()), "min": float(a.min()), "max": float(a.max()), "n": len(a)}
+    return {
+        "mean": float(a.mean()),
+        "std": float(a.std()),
+        "min": float(a.min()),
+        "max": float(a.max()),
+        "n": len(a),
+    }
 
 
 def baseline_scores(agent: str, seeds: list[int], env_kwargs: dict) -> list[float]:
@@ -141,7 +154,9 @@ def baseline_scores(agent: str, seeds: list[int], env_kwargs: dict) -> list[floa
     play = play_expert_episode if agent == "expert" else play_random_episode
     from tqdm import tqdm
 
-    return [float(play(seed=s, **env_kwargs)["score"]) for s in tqdm(seeds, desc=f"{agent} agent", unit="episode")]
+    return [
+        float(play(seed=s, **env_kwargs)["score"]) for s in tqdm(seeds, desc=f"{agent} agent", unit="episode")
+    ]
 
 
 def write_report(out: Path, info: dict) -> Path:
@@ -169,7 +184,11 @@ def write_report(out: Path, info: dict) -> Path:
         "",
         f"{info['heldout']['frames']} frames of episodes {info['heldout']['episodes']}.",
         "",
-        "| head | " + " | ".join(info["heldout"]["heads"]) + " | mean of heads | selected (`" + info["heldout"]["inference_head"] + "`) |",
+        "| head | "
+        + " | ".join(info["heldout"]["heads"])
+        + " | mean of heads | selected (`"
+        + info["heldout"]["inference_head"]
+        + "`) |",
         "|---" * (len(info["heldout"]["heads"]) + 3) + "|",
         "| accuracy | "
         + " | ".join(f"{v:.3f}" for v in info["heldout"]["heads"].values())
@@ -183,7 +202,9 @@ def write_report(out: Path, info: dict) -> Path:
         "|---|---|---|---|---|---|",
     ]
     for name, st in info["scores"].items():
-        lines.append(f"| {name} | {st['n']} | {st['mean']:.1f} | {st['std']:.1f} | {st['min']:.0f} | {st['max']:.0f} |")
+        lines.append(
+            f"| {name} | {st['n']} | {st['mean']:.1f} | {st['std']:.1f} | {st['min']:.0f} | {st['max']:.0f} |"
+        )
     lines += [
         "",
         "![scores](scores.png)",
@@ -193,9 +214,15 @@ def write_report(out: Path, info: dict) -> Path:
     ]
     per = info["per_episode"]
     for i, seed in enumerate(per["seeds"]):
-        row = " / ".join(f"{per[k][i]:.0f}" if i < len(per[k]) else "-" for k in ("policy", "random", "expert"))
+        row = " / ".join(
+            f"{per[k][i]:.0f}" if i < len(per[k]) else "-" for k in ("policy", "random", "expert")
+        )
         lines.append(f"- {seed}: {row}")
-    lines += ["", "Reference: best published behaviour cloning on human AGC data 773.8 (Kanervisto et al. 2020).", ""]
+    lines += [
+        "",
+        "Reference: best published behaviour cloning on human AGC data 773.8 (Kanervisto et al. 2020).",
+        "",
+    ]
     path = out / "report.md"
     path.write_text("\n".join(lines))
     (out / "report.json").write_text(json.dumps(info, indent=2))
@@ -208,17 +235,29 @@ def dataset_size(root: Path) -> dict:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--output", type=Path, default=Path("runs/main"), help="run folder (refused if not empty)")
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "--output", type=Path, default=Path("runs/main"), help="run folder (refused if not empty)"
+    )
     parser.add_argument("--scale", choices=sorted(SCALES), default="default")
-    parser.add_argument("--agc-root", type=Path, help="convert this AGC release instead of recording demonstrations")
+    parser.add_argument(
+        "--agc-root", type=Path, help="convert this AGC release instead of recording demonstrations"
+    )
     parser.add_argument("--episodes", type=int, help="expert episodes to record (overrides the scale)")
     parser.add_argument("--epochs", type=float, help="training epochs (overrides the scale)")
     parser.add_argument("--steps", type=int, help="training steps (overrides epochs)")
     parser.add_argument("--eval-episodes", type=int, default=30)
-    parser.add_argument("--expert-episodes", type=int, help="expert baseline episodes (default: all eval seeds)")
-    parser.add_argument("--max-episode-steps", type=int, help="cap on env steps per eval episode (default: full game)")
-    parser.add_argument("--seed", type=int, default=1000, help="first evaluation seed (lerobot-eval's --seed)")
+    parser.add_argument(
+        "--expert-episodes", type=int, help="expert baseline episodes (default: all eval seeds)"
+    )
+    parser.add_argument(
+        "--max-episode-steps", type=int, help="cap on env steps per eval episode (default: full game)"
+    )
+    parser.add_argument(
+        "--seed", type=int, default=1000, help="first evaluation seed (lerobot-eval's --seed)"
+    )
     parser.add_argument("--record-seed", type=int, default=0)
     parser.add_argument("--overwrite", action="store_true")
     args = parser.parse_args(argv)
@@ -245,8 +284,17 @@ def main(argv: list[str] | None = None) -> None:
         agc_root = out / "demos"
         episodes = args.episodes or scale.episodes
         run(
-            [bin_path("agc-record"), "--game", "mspacman", "--episodes", str(episodes), "--output", str(agc_root),
-             "--seed", str(args.record_seed)],
+            [
+                bin_path("agc-record"),
+                "--game",
+                "mspacman",
+                "--episodes",
+                str(episodes),
+                "--output",
+                str(agc_root),
+                "--seed",
+                str(args.record_seed),
+            ],
             logs / "record.log",
         )
         source = f"{episodes} expert episodes recorded by agc-record (seed {args.record_seed}, frameskip 4)"
@@ -257,8 +305,17 @@ def main(argv: list[str] | None = None) -> None:
     t = time.perf_counter()
     dataset = out / "dataset"
     run(
-        [bin_path("agc-to-lerobot"), str(agc_root), "--game", "mspacman", "--output", str(dataset), "--repo-id", REPO_ID,
-         *fps_args],
+        [
+            bin_path("agc-to-lerobot"),
+            str(agc_root),
+            "--game",
+            "mspacman",
+            "--output",
+            str(dataset),
+            "--repo-id",
+            REPO_ID,
+            *fps_args,
+        ],
         logs / "convert.log",
     )
     size = dataset_size(dataset)
@@ -274,10 +331,21 @@ def main(argv: list[str] | None = None) -> None:
     log_freq = max(1, steps // 50)
     train_dir = out / "train"
     train_log = run(
-        [bin_path("lerobot-train"), "--policy.type=swinplus", f"--dataset.repo_id={REPO_ID}", f"--dataset.root={dataset}",
-         f"--dataset.eval_split={EVAL_SPLIT}", "--policy.device=cpu", f"--output_dir={train_dir}", f"--steps={steps}",
-         f"--batch_size={scale.batch_size}", "--num_workers=2", f"--log_freq={log_freq}", f"--save_freq={steps}",
-         "--seed=1000"],
+        [
+            bin_path("lerobot-train"),
+            "--policy.type=swinplus",
+            f"--dataset.repo_id={REPO_ID}",
+            f"--dataset.root={dataset}",
+            f"--dataset.eval_split={EVAL_SPLIT}",
+            "--policy.device=cpu",
+            f"--output_dir={train_dir}",
+            f"--steps={steps}",
+            f"--batch_size={scale.batch_size}",
+            "--num_workers=2",
+            f"--log_freq={log_freq}",
+            f"--save_freq={steps}",
+            "--seed=1000",
+        ],
         logs / "train.log",
     )
     curves = parse_train_log(train_log, log_freq)
@@ -292,7 +360,9 @@ def main(argv: list[str] | None = None) -> None:
 
     from .validation import head_accuracies, heldout_episodes
 
-    heldout = head_accuracies(ckpt, REPO_ID, dataset, heldout_episodes(LeRobotDatasetMetadata(REPO_ID, root=dataset), EVAL_SPLIT))
+    heldout = head_accuracies(
+        ckpt, REPO_ID, dataset, heldout_episodes(LeRobotDatasetMetadata(REPO_ID, root=dataset), EVAL_SPLIT)
+    )
     timings["heldout_s"] = time.perf_counter() - t
 
     # 5. Play the game with lerobot-eval, then the baselines on the same seeds.
@@ -300,13 +370,24 @@ def main(argv: list[str] | None = None) -> None:
     eval_dir = out / "eval"
     env_args = [f"--env.max_episode_steps={args.max_episode_steps}"] if args.max_episode_steps else []
     run(
-        [bin_path("lerobot-eval"), f"--policy.path={ckpt}", "--env.type=atari", "--env.task=MsPacman-v5",
-         f"--eval.n_episodes={args.eval_episodes}", "--eval.batch_size=1", "--policy.device=cpu",
-         f"--output_dir={eval_dir}", f"--seed={args.seed}", *env_args],
+        [
+            bin_path("lerobot-eval"),
+            f"--policy.path={ckpt}",
+            "--env.type=atari",
+            "--env.task=MsPacman-v5",
+            f"--eval.n_episodes={args.eval_episodes}",
+            "--eval.batch_size=1",
+            "--policy.device=cpu",
+            f"--output_dir={eval_dir}",
+            f"--seed={args.seed}",
+            *env_args,
+        ],
         logs / "eval.log",
     )
     eval_info = json.loads((eval_dir / "eval_info.json").read_text())
-    per_episode = eval_info.get("per_episode") or next(iter(eval_info["per_task"]))["metrics"]  # 0.6.x layouts
+    per_episode = (
+        eval_info.get("per_episode") or next(iter(eval_info["per_task"]))["metrics"]
+    )  # 0.6.x layouts
     policy_scores = [float(ep["sum_reward"]) for ep in per_episode]
     seeds = [int(ep["seed"]) for ep in per_episode]
     timings["eval_s"] = time.perf_counter() - t
@@ -317,7 +398,9 @@ def main(argv: list[str] | None = None) -> None:
     expert_seeds = seeds[: args.expert_episodes] if args.expert_episodes else seeds
     expert_scores = baseline_scores("expert", expert_seeds, env_kwargs)
     timings["baselines_s"] = time.perf_counter() - t
-    plot_scores({"swinplus": policy_scores, "random": random_scores, "expert": expert_scores}, out / "scores.png")
+    plot_scores(
+        {"swinplus": policy_scores, "random": random_scores, "expert": expert_scores}, out / "scores.png"
+    )
     timings["total_s"] = time.perf_counter() - t_start
 
     import platform
@@ -328,15 +411,27 @@ def main(argv: list[str] | None = None) -> None:
         "source": source,
         "scale": {"name": args.scale, **asdict(scale)},
         "dataset": size,
-        "train": {"steps": steps, "batch_size": scale.batch_size, "epochs": steps * scale.batch_size / train_frames,
-                  "last": curves[-1] if curves else {"loss": float("nan"), "acc": float("nan")}},
+        "train": {
+            "steps": steps,
+            "batch_size": scale.batch_size,
+            "epochs": steps * scale.batch_size / train_frames,
+            "last": curves[-1] if curves else {"loss": float("nan"), "acc": float("nan")},
+        },
         "heldout": heldout,
         "protocol": "ALE MsPacman-v5 through `lerobot-eval --env.type=atari`: frameskip 4, sticky actions 0.25, "
         "full action set off, episodes to game over (or the env's max_episode_steps); "
         f"seeds {seeds[0]}..{seeds[-1]}, one per episode; random and expert agents use the same env and seeds",
-        "scores": {"swinplus": score_stats(policy_scores), "random": score_stats(random_scores),
-                   "expert": score_stats(expert_scores)},
-        "per_episode": {"seeds": seeds, "policy": policy_scores, "random": random_scores, "expert": expert_scores},
+        "scores": {
+            "swinplus": score_stats(policy_scores),
+            "random": score_stats(random_scores),
+            "expert": score_stats(expert_scores),
+        },
+        "per_episode": {
+            "seeds": seeds,
+            "policy": policy_scores,
+            "random": random_scores,
+            "expert": expert_scores,
+        },
         "timings": timings,
         "curves": curves,
     }

@@ -94,7 +94,9 @@ class SwinPlusPreprocessorStep(ObservationProcessorStep):
             )
         if self.background.device != ref.device:
             # Cache on the input's device: the step runs after the device step.
-            self.background, self.mean, self.std = (t.to(ref.device) for t in (self.background, self.mean, self.std))
+            self.background, self.mean, self.std = (
+                t.to(ref.device) for t in (self.background, self.mean, self.std)
+            )
         return self.background, self.mean, self.std
 
     def observation(self, observation: dict[str, Any]) -> dict[str, Any]:

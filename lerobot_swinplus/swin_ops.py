@@ -85,7 +85,9 @@ def build_attention_mask(h: int, w: int, window: int, shift: int, mask_value: fl
     value (not -inf) keeps every query's softmax finite.
     """
     hp, wp = padded_size(h, window), padded_size(w, window)
-    labels = window_partition(shift_region_labels(hp, wp, window, shift)[None, :, :, None], window)[0, :, :, 0]
+    labels = window_partition(shift_region_labels(hp, wp, window, shift)[None, :, :, None], window)[
+        0, :, :, 0
+    ]
     pad = window_partition(padding_indicator(h, w, window, shift)[None, :, :, None], window)[0, :, :, 0]
     shift_mask = (labels[:, :, None] != labels[:, None, :]).float() * mask_value  # (nW, N, N)
     pad_keys = pad[:, None, :].expand_as(shift_mask)

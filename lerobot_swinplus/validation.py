@@ -65,7 +65,9 @@ def head_accuracies(
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("checkpoint", type=Path, help="a pretrained_model folder")
     parser.add_argument("--dataset.root", dest="root", type=Path, required=True)
     parser.add_argument("--dataset.repo_id", dest="repo_id", default="local/mspacman")
@@ -73,7 +75,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--output", type=Path, help="write the figures as JSON here")
     args = parser.parse_args(argv)
     meta = LeRobotDatasetMetadata(args.repo_id, root=args.root)
-    result = head_accuracies(args.checkpoint, args.repo_id, args.root, heldout_episodes(meta, args.eval_split))
+    result = head_accuracies(
+        args.checkpoint, args.repo_id, args.root, heldout_episodes(meta, args.eval_split)
+    )
     text = json.dumps(result, indent=2)
     print(text)
     if args.output:

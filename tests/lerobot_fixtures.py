@@ -46,7 +46,9 @@ def play_frames(n_frames: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray, n
     return np.stack(screens), np.asarray(actions, np.int64), np.asarray(rewards, np.float32)
 
 
-def make_mspacman_dataset(root: Path, n_frames: int = 48, n_episodes: int = 3, repo_id: str = "local/mspacman"):
+def make_mspacman_dataset(
+    root: Path, n_frames: int = 48, n_episodes: int = 3, repo_id: str = "local/mspacman"
+):
     """Write a LeRobot dataset of `n_frames` Ms. Pac-Man frames split into `n_episodes` episodes."""
     from lerobot.datasets import LeRobotDataset
 

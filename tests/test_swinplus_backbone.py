@@ -99,7 +99,8 @@ def test_mask_is_built_once(monkeypatch: pytest.MonkeyPatch) -> None:
 
     monkeypatch.setattr(backbone_swinplus, "build_attention_mask", fail)
     model(torch.randn(1, 3, 252, 234))
-    assert "attn_mask" not in model.state_dict().keys()  # cached, not saved
+    assert model.stages[0][1].attn_mask is not None  # cached on the module ...
+    assert not any(k.endswith("attn_mask") for k in model.state_dict())  # ... and not saved
 
 
 @pytest.mark.parametrize("mode", ["plain", "shift", "reverse"])
@@ -127,7 +128,9 @@ def test_padding_gets_no_attention(mode: str, grid: tuple[int, int], monkeypatch
     # zeros: the real tokens' output must not change. (-100 is finite: values large enough to
     # give scores of ~100 would leak, which is why padding is zero-filled after the norm.)
     def noisy_pad(t: torch.Tensor, window: int) -> torch.Tensor:
-        out = torch.randn(t.shape[0], padded_size(t.shape[1], window), padded_size(t.shape[2], window), t.shape[3])
+        out = torch.randn(
+            t.shape[0], padded_size(t.shape[1], window), padded_size(t.shape[2], window), t.shape[3]
+        )
         out[:, : t.shape[1], : t.shape[2]] = t
         return out
 

@@ -59,9 +59,13 @@ def test_validate_features_errors() -> None:
     with pytest.raises(ValueError, match="image"):
         cfg.validate_features()
     with pytest.raises(ValueError, match="integer class-index"):
-        make_config().set_dataset_feature_metadata({"action": {"dtype": "float32", "shape": (1,), "names": ACTIONS}})
+        make_config().set_dataset_feature_metadata(
+            {"action": {"dtype": "float32", "shape": (1,), "names": ACTIONS}}
+        )
     with pytest.raises(ValueError, match="names"):
-        make_config().set_dataset_feature_metadata({"action": {"dtype": "int64", "shape": (1,), "names": None}})
+        make_config().set_dataset_feature_metadata(
+            {"action": {"dtype": "int64", "shape": (1,), "names": None}}
+        )
 
 
 def test_loss_weights_eq6() -> None:
@@ -72,9 +76,13 @@ def test_loss_weights_eq6() -> None:
     batch = {"observation.image": torch.randn(4, 3, 252, 234), "action": torch.tensor([0, 1, 2, 3])}
     loss, info = policy.forward(batch)
     logits = policy.head_logits(batch)
-    expected = sum(w * F.cross_entropy(lg, batch["action"]) for w, lg in zip(cfg.head_weights, logits, strict=True))
+    expected = sum(
+        w * F.cross_entropy(lg, batch["action"]) for w, lg in zip(cfg.head_weights, logits, strict=True)
+    )
     assert torch.allclose(loss, expected, atol=1e-5)
-    assert {f"loss_h{k}" for k in range(6)} | {f"acc_h{k}" for k in range(6)} | {"acc", "loss_total"} <= set(info)
+    assert {f"loss_h{k}" for k in range(6)} | {f"acc_h{k}" for k in range(6)} | {"acc", "loss_total"} <= set(
+        info
+    )
 
 
 def test_every_parameter_gets_a_gradient() -> None:
@@ -117,7 +125,9 @@ def test_save_load_round_trip(mspacman_dataset: Path, tmp_path: Path) -> None:
 
     from lerobot.datasets import LeRobotDataset
 
-    frames = torch.stack([LeRobotDataset("local/mspacman", root=mspacman_dataset)[i]["observation.image"] for i in range(8)])
+    frames = torch.stack(
+        [LeRobotDataset("local/mspacman", root=mspacman_dataset)[i]["observation.image"] for i in range(8)]
+    )
     with torch.no_grad():
         before = post(policy.select_action(pre({"observation.image": frames.clone()})))
 

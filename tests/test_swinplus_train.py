@@ -58,7 +58,8 @@ def test_lerobot_train_and_resume(mspacman_dataset: Path, tmp_path: Path) -> Non
     assert json.loads((ckpt / "config.json").read_text())["action_names"] == ["UP", "RIGHT", "LEFT", "DOWN"]
 
     log = run_cli(
-        ["lerobot-train", f"--config_path={ckpt / 'train_config.json'}", "--resume=true", "--steps=5"], tmp_path
+        ["lerobot-train", f"--config_path={ckpt / 'train_config.json'}", "--resume=true", "--steps=5"],
+        tmp_path,
     )
     assert "Resuming" in log or "resum" in log.lower()
     last = out / "checkpoints" / "last" / "pretrained_model"
