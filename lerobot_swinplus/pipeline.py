@@ -28,6 +28,9 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
+
+from .expert import play_expert_episode, play_random_episode
 
 logger = logging.getLogger("swinplus-pipeline")
 
@@ -40,18 +43,19 @@ class Scale:
     """How big a run is: demonstrations to record (or frames to take) and the training budget."""
 
     episodes: int  # expert episodes to record
-    max_frames: int | None  # cap on frames fed to training (None: all)
     epochs: float
     batch_size: int = 16
+    record_max_steps: int | None = None  # cap on decisions per recorded episode (None: to game over)
 
 
 SCALES = {
     # Sized to finish within 20 minutes on a 2-core CPU (see docs/main_job.md for the timing).
-    "default": Scale(episodes=4, max_frames=None, epochs=8.0),
-    # Table 3 / section 4.1: 9,216 frames (90 % train), 100 epochs, batch 16.
-    "paper": Scale(episodes=8, max_frames=9216, epochs=100.0),
+    "default": Scale(episodes=4, epochs=3.0),
+    # Table 3 / section 4.1: 9,216 frames (8 episodes cut at 1,152 decisions; 90 % train), 100 epochs,
+    # batch 16.
+    "paper": Scale(episodes=8, epochs=100.0, record_max_steps=1152),
     # For the tests: seconds, not minutes.
-    "tiny": Scale(episodes=1, max_frames=None, epochs=1.0, batch_size=8),
+    "tiny": Scale(episodes=2, epochs=1.0, batch_size=8, record_max_steps=40),
 }
 
 
@@ -61,18 +65,31 @@ def bin_path(name: str) -> str:
     return str(local) if local.exists() else name
 
 
-def run(cmd: list[str], log_file: Path) -> str:
-    """Run a stage, tee its output to `log_file`, and fail with the log's tail on error."""
-    logger.info("$ %s", " ".join(cmd))
+def stage_env(threads: int | None = None) -> dict[str, str]:
     env = {**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled"}
+    if threads:
+        env["OMP_NUM_THREADS"] = env["MKL_NUM_THREADS"] = str(threads)
+    return env
+
+
+def start(cmd: list[str], log_file: Path, threads: int | None = None) -> subprocess.Popen:
+    """Start a stage in the background, its output going to `log_file`."""
+    logger.info("$ %s", " ".join(cmd))
     with open(log_file, "w") as f:
-        proc = subprocess.run(cmd, stdout=f, stderr=subprocess.STDOUT, text=True, env=env)
+        return subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT, text=True, env=stage_env(threads))
+
+
+def finish(proc: subprocess.Popen, log_file: Path) -> str:
+    """Wait for a stage; fail with the tail of its log on error."""
+    code = proc.wait()
     text = log_file.read_text()
-    if proc.returncode != 0:
-        raise SystemExit(
-            f"stage failed ({proc.returncode}): {' '.join(cmd)}\n--- {log_file} ---\n{text[-4000:]}"
-        )
+    if code != 0:
+        raise SystemExit(f"stage failed ({code}): {' '.join(proc.args)}\n--- {log_file} ---\n{text[-4000:]}")
     return text
+
+
+def run(cmd: list[str], log_file: Path, threads: int | None = None) -> str:
+    return finish(start(cmd, log_file, threads), log_file)
 
 
 _METRIC = re.compile(r"(\w+):(-?[0-9.]+(?:e-?\d+)?)\b")
@@ -149,11 +166,7 @@ def score_stats(scores: list[float]) -> dict[str, float]:
 
 def baseline_scores(agent: str, seeds: list[int], env_kwargs: dict) -> list[float]:
     """Play `agent` ("random" or "expert") once per seed with the evaluation protocol."""
-    from dataset_tools.expert import play_expert_episode, play_random_episode
-
     play = play_expert_episode if agent == "expert" else play_random_episode
-    from tqdm import tqdm
-
     return [
         float(play(seed=s, **env_kwargs)["score"]) for s in tqdm(seeds, desc=f"{agent} agent", unit="episode")
     ]
@@ -283,20 +296,10 @@ def main(argv: list[str] | None = None) -> None:
     else:
         agc_root = out / "demos"
         episodes = args.episodes or scale.episodes
-        run(
-            [
-                bin_path("agc-record"),
-                "--game",
-                "mspacman",
-                "--episodes",
-                str(episodes),
-                "--output",
-                str(agc_root),
-                "--seed",
-                str(args.record_seed),
-            ],
-            logs / "record.log",
-        )
+        cap = ["--max-steps", str(scale.record_max_steps)] if scale.record_max_steps else []
+        record_cmd = [bin_path("agc-record"), "--game", "mspacman", "--episodes", str(episodes)]
+        record_cmd += ["--output", str(agc_root), "--seed", str(args.record_seed), "--no-progress", *cap]
+        run(record_cmd, logs / "record.log")
         source = f"{episodes} expert episodes recorded by agc-record (seed {args.record_seed}, frameskip 4)"
         fps_args = ["--fps", "15"]  # one row per 4-frame decision
     timings["record_s"] = time.perf_counter() - t
@@ -324,8 +327,6 @@ def main(argv: list[str] | None = None) -> None:
     # 3. Train with lerobot-train.
     t = time.perf_counter()
     train_frames = size["frames"] * (1 - EVAL_SPLIT)
-    if scale.max_frames:
-        train_frames = min(train_frames, scale.max_frames * (1 - EVAL_SPLIT))
     epochs = args.epochs or scale.epochs
     steps = args.steps or max(1, math.ceil(epochs * train_frames / scale.batch_size))
     log_freq = max(1, steps // 50)
@@ -341,7 +342,7 @@ def main(argv: list[str] | None = None) -> None:
             f"--output_dir={train_dir}",
             f"--steps={steps}",
             f"--batch_size={scale.batch_size}",
-            "--num_workers=2",
+            "--num_workers=1",
             f"--log_freq={log_freq}",
             f"--save_freq={steps}",
             "--seed=1000",
@@ -365,11 +366,12 @@ def main(argv: list[str] | None = None) -> None:
     )
     timings["heldout_s"] = time.perf_counter() - t
 
-    # 5. Play the game with lerobot-eval, then the baselines on the same seeds.
+    # 5. Play the game with lerobot-eval and, on the other core meanwhile, the baselines on the
+    # same seeds (lerobot-eval resets episode i with --seed + i).
     t = time.perf_counter()
     eval_dir = out / "eval"
     env_args = [f"--env.max_episode_steps={args.max_episode_steps}"] if args.max_episode_steps else []
-    run(
+    eval_proc = start(
         [
             bin_path("lerobot-eval"),
             f"--policy.path={ckpt}",
@@ -383,21 +385,20 @@ def main(argv: list[str] | None = None) -> None:
             *env_args,
         ],
         logs / "eval.log",
+        threads=1,  # batch-1 inference gains nothing from a second thread; the baselines use that core
     )
-    eval_info = json.loads((eval_dir / "eval_info.json").read_text())
-    per_episode = (
-        eval_info.get("per_episode") or next(iter(eval_info["per_task"]))["metrics"]
-    )  # 0.6.x layouts
-    policy_scores = [float(ep["sum_reward"]) for ep in per_episode]
-    seeds = [int(ep["seed"]) for ep in per_episode]
-    timings["eval_s"] = time.perf_counter() - t
-
-    t = time.perf_counter()
+    seeds = [args.seed + i for i in range(args.eval_episodes)]
     env_kwargs = {"max_episode_steps": args.max_episode_steps} if args.max_episode_steps else {}
     random_scores = baseline_scores("random", seeds, env_kwargs)
     expert_seeds = seeds[: args.expert_episodes] if args.expert_episodes else seeds
     expert_scores = baseline_scores("expert", expert_seeds, env_kwargs)
     timings["baselines_s"] = time.perf_counter() - t
+    finish(eval_proc, logs / "eval.log")
+    eval_info = json.loads((eval_dir / "eval_info.json").read_text())
+    # lerobot-eval 0.6.1: per_task[0].metrics.sum_rewards[i] is episode i's game score.
+    policy_scores = [float(r) for r in eval_info["per_task"][0]["metrics"]["sum_rewards"]]
+    timings["eval_s"] = time.perf_counter() - t
+
     plot_scores(
         {"swinplus": policy_scores, "random": random_scores, "expert": expert_scores}, out / "scores.png"
     )

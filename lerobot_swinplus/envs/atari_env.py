@@ -1,0 +1,195 @@
+"""A gymnasium Atari env in the shape lerobot-eval expects, with actions chosen by name.
+
+`gym_atari/<task>` wraps `gymnasium.make("ALE/<task>")` (ale-py) and changes two things:
+
+* observations are `{"pixels": (210, 160, 3) uint8}` (lerobot maps `pixels` to `observation.image`);
+* the action is a *class index* into `action_names` (default the paper's UP, RIGHT, LEFT, DOWN), not an
+  index into ALE's action set. Index -> name -> the wrapped game's own action index, so a policy trained
+  on a 4-way head drives the game correctly whatever numbering ALE uses for that game (Ms. Pac-Man's
+  minimal set is NOOP, UP, RIGHT, LEFT, DOWN, ..., so class 2 = LEFT is env action 3 = ALE id 4).
+
+The ALE v5 protocol is kept unless overridden: frameskip 4, sticky actions 0.25, episodes capped at
+108,000 emulator frames; `reset(seed=s)` reseeds the emulator and the sticky-action RNG.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import ale_py
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from dataset_tools.agc_layout import ALE_ACTION_IDS, PAPER_ACTIONS
+
+gym.register_envs(ale_py)
+
+GYM_NAMESPACE = "gym_atari"
+ENTRY_POINT = "lerobot_swinplus.envs.atari_env:AtariEnv"
+# ALE v5 caps an episode at 108,000 emulator frames (30 minutes of play at 60 Hz).
+ALE_MAX_FRAMES = 108_000
+# 60 Hz emulator / frameskip 4: one decision = one rendered frame of an eval video.
+DEFAULT_FPS = 15
+
+
+class AtariEnv(gym.Env):
+    """An ALE game whose discrete action `k` presses the button named `action_names[k]`.
+
+    Observation: `{"pixels": (210, 160, 3) uint8}` RGB screen, captured after the action's frames.
+    Action: a class index, as a python int, a numpy integer, or an int64 array of shape `(1,)` (what
+    lerobot-eval sends each sub-env).
+    Info: `lives`, `episode_frame_number`, `frame_number` (from ALE), `ale_action` (the ALE id of the
+    full 18-action set that was pressed) and `is_success` (always False: score is the metric).
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": DEFAULT_FPS}
+
+    def __init__(
+        self,
+        task: str = "MsPacman-v5",
+        action_names: Sequence[str] = PAPER_ACTIONS,
+        frameskip: int = 4,
+        repeat_action_probability: float = 0.25,
+        full_action_space: bool = False,
+        max_num_frames_per_episode: int = ALE_MAX_FRAMES,
+        obs_type: str = "pixels",
+        render_mode: str | None = "rgb_array",
+        fps: int = DEFAULT_FPS,
+    ) -> None:
+        if obs_type != "pixels":
+            raise ValueError(f"obs_type must be 'pixels', got {obs_type!r}")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be 'rgb_array' or None, got {render_mode!r}")
+        self.task = task
+        self.task_description = f"Play the Atari game {task.split('-')[0]} (ALE/{task})."
+        self.render_mode = render_mode
+        self.metadata = {**self.metadata, "render_fps": fps}
+        self._ale_env = gym.make(
+            f"ALE/{task}",
+            frameskip=frameskip,
+            repeat_action_probability=repeat_action_probability,
+            full_action_space=full_action_space,
+            max_num_frames_per_episode=max_num_frames_per_episode,
+            obs_type="rgb",
+            render_mode="rgb_array",
+            disable_env_checker=True,
+        )
+        self.action_names: tuple[str, ...] = tuple(action_names)
+        self.env_action_index: tuple[int, ...] = map_action_names(
+            self.action_names, self.game_action_meanings()
+        )
+        # ALE ids of the full 18-action set (the ids AGC trajectories store), per class index.
+        self.ale_action_ids: tuple[int, ...] = tuple(ALE_ACTION_IDS[n] for n in self.action_names)
+        self.action_space = spaces.Discrete(len(self.action_names))
+        screen_shape = self._ale_env.observation_space.shape
+        self.observation_space = spaces.Dict(
+            {"pixels": spaces.Box(low=0, high=255, shape=screen_shape, dtype=np.uint8)}
+        )
+
+    @property
+    def ale(self) -> ale_py.ALEInterface:
+        """The wrapped emulator (for `cloneState` / `restoreState` look-ahead and RAM reads)."""
+        return self._ale_env.unwrapped.ale
+
+    def game_action_meanings(self) -> list[str]:
+        """Names of the wrapped game's own actions, indexed by its action number."""
+        return list(self._ale_env.unwrapped.get_action_meanings())
+
+    def class_index(self, action: Any) -> int:
+        """The class index in an action given as an int, a numpy integer or a shape-(1,) int array."""
+        arr = np.asarray(action)
+        if arr.size != 1 or not np.issubdtype(arr.dtype, np.integer):
+            raise ValueError(f"expected one integer class index, got {action!r}")
+        k = int(arr.reshape(-1)[0])
+        if not 0 <= k < len(self.action_names):
+            raise ValueError(f"class index {k} out of range for action_names {list(self.action_names)}")
+        return k
+
+    def class_to_env_action(self, action: Any) -> int:
+        """The wrapped game's own action number for a class index."""
+        return self.env_action_index[self.class_index(action)]
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        super().reset(seed=seed)
+        screen, info = self._ale_env.reset(seed=seed, options=options)
+        return {"pixels": screen}, self._clean_info(info)
+
+    def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        k = self.class_index(action)
+        screen, reward, terminated, truncated, info = self._ale_env.step(self.env_action_index[k])
+        info = self._clean_info(info)
+        info["ale_action"] = self.ale_action_ids[k]
+        # A game has a score, not a success. Saying so explicitly matters: lerobot-eval 0.6.1 reads a
+        # missing `is_success` as `bool([False, ...])`, i.e. a 100 % success rate.
+        info["is_success"] = False
+        return {"pixels": screen}, float(reward), bool(terminated), bool(truncated), info
+
+    def render(self) -> np.ndarray:
+        """The current `(210, 160, 3)` uint8 RGB screen."""
+        return self.ale.getScreenRGB()
+
+    def close(self) -> None:
+        self._ale_env.close()
+
+    @staticmethod
+    def _clean_info(info: dict[str, Any]) -> dict[str, Any]:
+        # ALE's reset info carries a tuple of seeds; vector envs batch info values per key, so keep
+        # only plain numbers.
+        return {k: v for k, v in info.items() if isinstance(v, (int, float, np.integer, np.floating))}
+
+
+def map_action_names(action_names: Sequence[str], game_meanings: Sequence[str]) -> tuple[int, ...]:
+    """For each class name, the index of the game action with that name.
+
+    Raises:
+        ValueError: a name is unknown to ALE, repeated, or not in this game's action set (e.g. FIRE
+            in Ms. Pac-Man's minimal set: pass `full_action_space=True`).
+    """
+    if len(action_names) == 0:
+        raise ValueError("action_names is empty")
+    if len(set(action_names)) != len(action_names):
+        raise ValueError(f"action_names has duplicates: {list(action_names)}")
+    unknown = [n for n in action_names if n not in ALE_ACTION_IDS]
+    if unknown:
+        raise ValueError(f"unknown ALE action names {unknown}; known: {list(ALE_ACTION_IDS)}")
+    index = {name: k for k, name in enumerate(game_meanings)}
+    missing = [n for n in action_names if n not in index]
+    if missing:
+        raise ValueError(
+            f"actions {missing} are not in this game's action set {list(game_meanings)}; "
+            "use full_action_space=True or other action_names"
+        )
+    return tuple(index[n] for n in action_names)
+
+
+def ale_task_names() -> list[str]:
+    """Every ALE task known to ale-py, e.g. 'MsPacman-v5' (registered as 'ALE/MsPacman-v5')."""
+    return sorted(env_id.removeprefix("ALE/") for env_id in gym.registry if env_id.startswith("ALE/"))
+
+
+def register_atari_envs(max_num_frames_per_episode: int = ALE_MAX_FRAMES, frameskip: int = 4) -> None:
+    """Register `gym_atari/<task>` for every ALE task (idempotent).
+
+    Registration must happen at import time: AsyncVectorEnv workers rebuild envs by id in fresh
+    processes, and they only see ids registered by modules they import (unpickling the env config
+    imports this package).
+    """
+    for task in ale_task_names():
+        env_id = f"{GYM_NAMESPACE}/{task}"
+        if env_id in gym.registry:
+            continue
+        gym.register(
+            id=env_id,
+            entry_point=ENTRY_POINT,
+            # The default TimeLimit matches ALE's own frame cap; lerobot's config passes its own.
+            max_episode_steps=max_num_frames_per_episode // frameskip,
+            kwargs={"task": task},
+            disable_env_checker=True,
+        )
+
+
+register_atari_envs()

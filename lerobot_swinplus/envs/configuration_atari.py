@@ -1,0 +1,149 @@
+"""The `atari` env config for lerobot-eval / lerobot-train (`--env.type=atari`).
+
+    lerobot-eval --policy.path=OUT/checkpoints/last/pretrained_model --env.type=atari \
+        --env.task=MsPacman-v5 --eval.n_episodes=30 --eval.batch_size=1 --policy.device=cpu
+
+Protocol: ALE v5 defaults (frameskip 4, sticky actions 0.25, episodes up to 108,000 emulator frames
+= 27,000 decisions) unless overridden by `--env.*`; lerobot-eval seeds episode `i` with `--seed + i`.
+
+Action names: the policy outputs a class index; the env presses `action_names[index]` (looked up by
+name in the game's action set). When `--policy.path` is on the command line and its `config.json`
+stores `action_names`, the env adopts them unless `--env.action_names` was given, and refuses to start
+if that explicit list differs from the policy's.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from lerobot.configs import FeatureType, PolicyFeature
+from lerobot.envs.configs import EnvConfig
+from lerobot.utils.constants import ACTION, OBS_IMAGE
+
+from dataset_tools.agc_layout import PAPER_ACTIONS, SCREEN_HEIGHT, SCREEN_WIDTH
+
+from .atari_env import ALE_MAX_FRAMES, DEFAULT_FPS, register_atari_envs
+
+logger = logging.getLogger(__name__)
+
+
+@EnvConfig.register_subclass("atari")
+@dataclass
+class AtariEnvConfig(EnvConfig):
+    """ALE game through `gym_atari/<task>`; see the module docstring for the protocol.
+
+    Attributes:
+        task: ALE task without the `ALE/` prefix, e.g. `MsPacman-v5`.
+        fps: frames per second of eval videos (60 Hz / frameskip).
+        max_episode_steps: TimeLimit in decisions; None = `max_num_frames_per_episode // frameskip`.
+        frameskip: emulator frames per decision.
+        repeat_action_probability: ALE sticky-action probability (per emulator frame).
+        full_action_space: use ALE's 18 actions instead of the game's minimal set.
+        max_num_frames_per_episode: ALE's own episode cap in emulator frames.
+        action_names: the policy's classes in index order (ALE names).
+        obs_type: only `pixels` (`{"pixels": (210, 160, 3) uint8}` -> `observation.image`).
+    """
+
+    task: str | None = "MsPacman-v5"
+    fps: int = DEFAULT_FPS
+    max_episode_steps: int | None = None
+    frameskip: int = 4
+    repeat_action_probability: float = 0.25
+    full_action_space: bool = False
+    max_num_frames_per_episode: int = ALE_MAX_FRAMES
+    action_names: list[str] = field(default_factory=lambda: list(PAPER_ACTIONS))
+    obs_type: str = "pixels"
+    render_mode: str = "rgb_array"
+    features: dict[str, PolicyFeature] = field(
+        default_factory=lambda: {
+            ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(1,)),
+            "pixels": PolicyFeature(type=FeatureType.VISUAL, shape=(SCREEN_HEIGHT, SCREEN_WIDTH, 3)),
+        }
+    )
+    features_map: dict[str, str] = field(default_factory=lambda: {ACTION: ACTION, "pixels": OBS_IMAGE})
+
+    def __post_init__(self) -> None:
+        if self.obs_type != "pixels":
+            raise ValueError(f"atari env supports obs_type='pixels' only, got {self.obs_type!r}")
+        if self.frameskip < 1:
+            raise ValueError(f"frameskip must be >= 1, got {self.frameskip}")
+        if self.max_episode_steps is not None and self.max_episode_steps < 1:
+            raise ValueError(f"max_episode_steps must be >= 1, got {self.max_episode_steps}")
+        self.action_names = [str(n) for n in self.action_names]
+        self._follow_policy_on_cli()
+
+    @property
+    def time_limit(self) -> int:
+        """The TimeLimit in decisions (env steps): `max_episode_steps`, else ALE's frame cap / frameskip."""
+        if self.max_episode_steps is not None:
+            return self.max_episode_steps
+        return self.max_num_frames_per_episode // self.frameskip
+
+    @property
+    def gym_kwargs(self) -> dict:
+        return {
+            "action_names": tuple(self.action_names),
+            "frameskip": self.frameskip,
+            "repeat_action_probability": self.repeat_action_probability,
+            "full_action_space": self.full_action_space,
+            "max_num_frames_per_episode": self.max_num_frames_per_episode,
+            "obs_type": self.obs_type,
+            "render_mode": self.render_mode,
+            "fps": self.fps,
+            # gym.make wraps the env in a TimeLimit (lerobot-eval reads its `_max_episode_steps`).
+            "max_episode_steps": self.time_limit,
+        }
+
+    def create_envs(self, n_envs: int, use_async_envs: bool = False):
+        # The ids are registered on import; this covers a registry that was cleared since.
+        register_atari_envs()
+        return super().create_envs(n_envs=n_envs, use_async_envs=use_async_envs)
+
+    def check_policy_action_names(self, policy_action_names: list[str] | tuple[str, ...]) -> None:
+        """Raise if a policy's class names (index order) differ from the env's `action_names`."""
+        check_action_names(policy_action_names, self.action_names)
+
+    def _follow_policy_on_cli(self) -> None:
+        """Adopt (or check against) the action names of the `--policy.path` checkpoint, if any.
+
+        lerobot-eval builds the env before the policy and hands the env config, not the policy config,
+        to the env factory; the policy path is on the command line though, which is the same place
+        lerobot's own EvalPipelineConfig reads it from.
+        """
+        from lerobot.configs import parser
+
+        policy_names = read_policy_action_names(parser.get_path_arg("policy"))
+        if policy_names is None:
+            return
+        if parser.parse_arg("env.action_names") is None:
+            if policy_names != self.action_names:
+                logger.info("atari env: using the policy's action names %s", policy_names)
+            self.action_names = policy_names
+        else:
+            check_action_names(policy_names, self.action_names)
+
+
+def read_policy_action_names(policy_path: str | Path | None) -> list[str] | None:
+    """`action_names` from a local checkpoint's `config.json`, or None (no path, hub id, no field)."""
+    if not policy_path:
+        return None
+    config_file = Path(policy_path) / "config.json"
+    if not config_file.is_file():
+        return None
+    names = json.loads(config_file.read_text()).get("action_names")
+    return [str(n) for n in names] if names else None
+
+
+def check_action_names(
+    policy_names: list[str] | tuple[str, ...], env_names: list[str] | tuple[str, ...]
+) -> None:
+    """Fail loudly when the policy's class index would press a different button than it was trained on."""
+    if list(policy_names) != list(env_names):
+        raise ValueError(
+            f"the policy's action names {list(policy_names)} differ from the env's {list(env_names)}: "
+            "class indices would press the wrong buttons. Pass "
+            f"--env.action_names='[{','.join(policy_names)}]' (or drop --env.action_names)."
+        )

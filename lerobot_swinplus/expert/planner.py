@@ -1,0 +1,211 @@
+"""A look-ahead planner for Ms. Pac-Man that presses only UP, RIGHT, LEFT or DOWN.
+
+Each decision restores the real emulator's state into a private ALE (same ROM, no sticky actions, so
+a rollout is a deterministic function of the state) and rolls out each of the four directions for a
+few decisions, holding the button (the game turns at the next opening, so "hold RIGHT" means "go
+right at the first chance"). A rollout's value is
+
+    reward in the rollout                      (pellets 10, power pills 50, ghosts 200+, fruit)
+    - DEATH_PENALTY     if the player died     (everything froze, or a life was lost)
+    - PELLET_WEIGHT * maze distance from where the rollout ends to the nearest pellet left
+    - GHOST_PENALTY * (3 - d) for a hunting ghost d <= 2 slots away at the end
+    - TERRITORY_WEIGHT * (slots short of TERRITORY_SAFE that the player reaches before every ghost)
+    + CHASE_BONUS / (1 + d) for the nearest ghost while they are frightened
+
+Reward dominates the pellet distance (PELLET_WEIGHT * 40 < 10) so eating is never traded for a
+better position. The maze graph comes from the screen (`maze.py`), positions from RAM
+(`mspacman_ram.py`).
+
+Speed: `depth` decisions per rollout when a ghost is within `danger_radius` slots, `shallow_depth`
+otherwise; with no ghost near, no new plan until the player enters another slot (the last rollout
+held the button through this one); no rollout for a button that points into walls all along the
+reachable path; none at all while the board is frozen (start of a life, death animation).
+"""
+
+from __future__ import annotations
+
+import ale_py
+import numpy as np
+from ale_py import roms
+
+from dataset_tools.agc_layout import ALE_ACTION_IDS, PAPER_ACTIONS
+
+from . import mspacman_ram as ram_map
+from .maze import UNREACHABLE, MazeGraph, slot_of
+
+# Defaults: see docs/env_and_expert.md for the measured speed / score trade-off.
+DEFAULT_DEPTH = 3
+DEFAULT_SHALLOW_DEPTH = 1
+DEFAULT_DANGER_RADIUS = 4
+DEATH_PENALTY = 10_000.0
+PELLET_WEIGHT = 0.2
+PELLET_DISTANCE_CAP = 40
+GHOST_PENALTY = 100.0
+CHASE_BONUS = 60.0
+# Fewer slots than this reachable ahead of every ghost costs TERRITORY_WEIGHT per missing slot.
+TERRITORY_SAFE = 12
+TERRITORY_WEIGHT = 30.0
+# Fright-timer ticks (8 frames each) below which frightened ghosts are treated as hunting again.
+FRIGHT_MARGIN = 12
+# Decisions with nothing moving after which a rollout counts as a death.
+FROZEN_DECISIONS = 3
+# Tie-break bonus for keeping the current heading, so equal choices label the way the player moves.
+HEADING_BONUS = 0.01
+# The opposite of each paper action (UP, RIGHT, LEFT, DOWN).
+REVERSE = (3, 2, 1, 0)
+
+
+class LookaheadPlanner:
+    """Chooses a paper action index (0 UP, 1 RIGHT, 2 LEFT, 3 DOWN) from the real emulator's state.
+
+    Args:
+        depth: decisions per rollout when a hunting ghost is within `danger_radius` slots.
+        shallow_depth: decisions per rollout otherwise.
+        danger_radius: maze distance (slots) under which a ghost counts as near.
+        frameskip: emulator frames per decision (must match the real env).
+        seed: the private ALE's seed (rollouts are deterministic whatever it is).
+    """
+
+    def __init__(
+        self,
+        depth: int = DEFAULT_DEPTH,
+        shallow_depth: int = DEFAULT_SHALLOW_DEPTH,
+        danger_radius: int = DEFAULT_DANGER_RADIUS,
+        frameskip: int = 4,
+        seed: int = 0,
+    ) -> None:
+        if not 1 <= shallow_depth <= depth:
+            raise ValueError(f"need 1 <= shallow_depth <= depth, got {shallow_depth}, {depth}")
+        self.depth, self.shallow_depth, self.danger_radius = depth, shallow_depth, danger_radius
+        self.ale = ale_py.ALEInterface()
+        self.ale.setLoggerMode(ale_py.LoggerMode.Error)
+        # No sticky actions: a rollout must be a function of the restored state only.
+        self.ale.setFloat("repeat_action_probability", 0.0)
+        self.ale.setInt("frame_skip", frameskip)
+        self.ale.setInt("random_seed", seed)
+        self.ale.loadROM(roms.get_rom_path("ms_pacman"))
+        self._actions = [ale_py.Action(ALE_ACTION_IDS[name]) for name in PAPER_ACTIONS]
+        self._maze: MazeGraph | None = None
+        self._maze_colour: bytes = b""
+        self._n_pellets = 0
+        self._last_root: bytes = b""
+        self._last_choice = 0
+        self._last_slot = -1
+        self.plans = 0  # decisions that ran rollouts, for speed reports
+        self.rollout_decisions = 0  # emulated decisions, for speed reports
+
+    def reset(self) -> None:
+        """Forget the previous episode (the maze is rebuilt from the next screen)."""
+        self._maze, self._maze_colour, self._n_pellets = None, b"", 0
+        self._last_root, self._last_choice, self._last_slot = b"", 0, -1
+
+    def choose(self, real_ale: ale_py.ALEInterface, screen: np.ndarray) -> int:
+        """The paper action index to press now.
+
+        Args:
+            real_ale: the emulator of the game being played (its state is cloned, not changed).
+            screen: its current `(210, 160, 3)` uint8 RGB screen.
+        """
+        maze = self._maze_for(screen)
+        ram = real_ale.getRAM()
+        root = ram[ram_map.MOVING_BYTES].tobytes()
+        if root == self._last_root:
+            # Nothing moves (start of a life, death animation): every choice is equal; keep labels stable.
+            return self._last_choice
+        self._last_root = root
+        slot = slot_of(*ram_map.player_xy(ram))
+        near = self._ghost_near(maze, ram, slot)
+        if not near and slot == self._last_slot:
+            # No ghost near and still in the slot where the last plan held this button for several
+            # decisions: keep holding it (that is the plan the rollout evaluated).
+            return self._last_choice
+        self._last_slot = slot
+        self.plans += 1
+        heading = ram_map.HEADING_TO_PAPER.get(int(ram[ram_map.PLAYER_HEADING]), 0)
+        depth = self.depth if near else self.shallow_depth
+        state = real_ale.cloneState()
+        lives = real_ale.lives()
+        useful = self._useful_actions(maze, slot, heading, depth)
+        values = [-np.inf] * len(self._actions)
+        for a in useful:
+            values[a] = self._rollout_value(maze, state, a, depth, lives)
+        values[heading] += HEADING_BONUS
+        self._last_choice = int(np.argmax(values))
+        return self._last_choice
+
+    @staticmethod
+    def _useful_actions(maze: MazeGraph, slot: int, heading: int, depth: int) -> list[int]:
+        """Actions whose rollout can differ from holding the heading.
+
+        A button pointing into a wall is ignored by the game, which keeps moving along the heading: its
+        rollout would repeat the heading's unless an opening that way lies on the path within reach (about
+        one slot per two decisions). The heading and its reverse are always tried.
+        """
+        useful = {heading, REVERSE[heading]}
+        here = slot
+        for _ in range(1 + depth // 2):
+            useful.update(int(a) for a in np.flatnonzero(maze.moves[here] >= 0))
+            here = int(maze.moves[here, heading])
+            if here < 0:
+                break
+        return sorted(useful)
+
+    def _maze_for(self, screen: np.ndarray) -> MazeGraph:
+        """The maze graph, rebuilt when the wall colour changes or the pellets are refilled (new level)."""
+        colour = screen[1, 80].tobytes()
+        n_pellets = len(self._maze.pellets(screen)) if self._maze is not None else 0
+        if self._maze is None or colour != self._maze_colour or n_pellets > self._n_pellets + 20:
+            self._maze, self._maze_colour = MazeGraph(screen), colour
+            n_pellets = len(self._maze.pellets(screen))
+        self._n_pellets = n_pellets
+        return self._maze
+
+    def _ghost_near(self, maze: MazeGraph, ram: np.ndarray, player: int) -> bool:
+        """Whether any ghost is within `danger_radius` slots (frightened ones count: they may recover)."""
+        return any(maze.dist[player, slot_of(x, y)] <= self.danger_radius for x, y in ram_map.ghosts_xy(ram))
+
+    def _rollout_value(
+        self, maze: MazeGraph, state: ale_py.ALEState, action: int, depth: int, lives: int
+    ) -> float:
+        ale = self.ale
+        ale.restoreState(state)
+        reward, frozen, died = 0.0, 0, False
+        previous = ale.getRAM()[ram_map.MOVING_BYTES].tobytes()
+        big_reward_at = -10
+        for step in range(depth):
+            r = ale.act(self._actions[action])
+            reward += r
+            if r >= 200:
+                big_reward_at = step  # eating a ghost pauses the game: not a death
+            now = ale.getRAM()[ram_map.MOVING_BYTES].tobytes()
+            frozen = frozen + 1 if now == previous else 0
+            previous = now
+            if ale.lives() < lives or (
+                frozen >= FROZEN_DECISIONS and step - big_reward_at > FROZEN_DECISIONS + 1
+            ):
+                died = True
+                break
+        self.rollout_decisions += step + 1
+        ram = ale.getRAM()
+        return reward - DEATH_PENALTY * died + self._position_value(maze, ram, ale.getScreenRGB())
+
+    @staticmethod
+    def _position_value(maze: MazeGraph, ram: np.ndarray, screen: np.ndarray) -> float:
+        """Heuristic value of where a rollout ended: near pellets, away from (or onto) ghosts."""
+        player = slot_of(*ram_map.player_xy(ram))
+        pellets = maze.pellets(screen)
+        value = 0.0
+        if len(pellets):
+            value -= PELLET_WEIGHT * min(int(maze.dist[player, pellets].min()), PELLET_DISTANCE_CAP)
+        ghosts = [slot_of(x, y) for x, y in ram_map.ghosts_xy(ram)]
+        ghost_d = maze.dist[player, ghosts]
+        if int(ram[ram_map.FRIGHT_TIMER]) > FRIGHT_MARGIN:
+            nearest = int(ghost_d.min())
+            if nearest < UNREACHABLE:
+                value += CHASE_BONUS / (1 + nearest)
+            return value
+        value -= float(sum(GHOST_PENALTY * (3 - d) for d in ghost_d if d <= 2))
+        # Territory: slots the player reaches before every ghost. Few of them = cornered, even when no
+        # ghost is adjacent yet (a corridor with a ghost at each end).
+        territory = int(np.count_nonzero(maze.dist[player] < maze.dist[ghosts].min(axis=0)))
+        return value - TERRITORY_WEIGHT * max(0, TERRITORY_SAFE - territory)

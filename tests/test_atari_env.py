@@ -1,0 +1,161 @@
+"""The `atari` env: gym contract, action-name mapping, TimeLimit, lerobot's factory (sync and async)."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import ale_py
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from dataset_tools.agc_layout import ALE_ACTION_IDS, PAPER_ACTIONS
+from lerobot_swinplus.envs import AtariEnv, AtariEnvConfig, check_action_names, map_action_names
+
+
+def _inner_action_set(env: AtariEnv) -> list[ale_py.Action]:
+    """The wrapped ALE env's own action list (env action number -> ALE action)."""
+    return list(env._ale_env.unwrapped._action_set)
+
+
+def test_registered_with_lerobot_and_gym() -> None:
+    from lerobot.envs.configs import EnvConfig
+
+    assert EnvConfig.get_choice_class("atari") is AtariEnvConfig
+    cfg = AtariEnvConfig()
+    assert cfg.gym_id == "gym_atari/MsPacman-v5"
+    assert cfg.gym_id in gym.registry
+    assert cfg.time_limit == 108_000 // 4
+    assert cfg.action_names == list(PAPER_ACTIONS)
+
+
+def test_policy_features_from_env() -> None:
+    from lerobot.configs import FeatureType
+    from lerobot.envs.utils import env_to_policy_features
+
+    feats = env_to_policy_features(AtariEnvConfig())
+    assert feats["action"].type is FeatureType.ACTION and feats["action"].shape == (1,)
+    assert feats["observation.image"].type is FeatureType.VISUAL
+    assert feats["observation.image"].shape == (3, 210, 160)
+
+
+def test_reset_step_shapes_and_dtypes() -> None:
+    env = gym.make("gym_atari/MsPacman-v5", disable_env_checker=True)
+    obs, info = env.reset(seed=0)
+    assert set(obs) == {"pixels"}
+    assert obs["pixels"].shape == (210, 160, 3) and obs["pixels"].dtype == np.uint8
+    assert env.observation_space.contains(obs)
+    assert info["lives"] == 3
+    for action in (1, np.int64(2), np.array([3], dtype=np.int64)):
+        obs, reward, terminated, truncated, info = env.step(action)
+        assert obs["pixels"].shape == (210, 160, 3) and obs["pixels"].dtype == np.uint8
+        assert isinstance(reward, float) and isinstance(terminated, bool) and isinstance(truncated, bool)
+    frame = env.render()
+    assert frame.shape == (210, 160, 3) and frame.dtype == np.uint8
+    assert env.unwrapped.metadata["render_fps"] == 15
+    assert env.unwrapped.task == "MsPacman-v5" and "MsPacman" in env.unwrapped.task_description
+    env.close()
+
+
+def test_class_index_presses_the_named_action() -> None:
+    env = AtariEnv(task="MsPacman-v5")
+    # Ms. Pac-Man's minimal set is NOOP, UP, RIGHT, LEFT, DOWN, ...: class k is not env action k.
+    assert env.game_action_meanings()[:5] == ["NOOP", "UP", "RIGHT", "LEFT", "DOWN"]
+    pressed = _inner_action_set(env)
+    for k, name in enumerate(PAPER_ACTIONS):
+        assert pressed[env.class_to_env_action(k)] == ale_py.Action(ALE_ACTION_IDS[name])
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([PAPER_ACTIONS.index("LEFT")], dtype=np.int64))
+    assert info["ale_action"] == ALE_ACTION_IDS["LEFT"] == 4
+    env.close()
+
+
+def test_other_orders_and_full_action_space() -> None:
+    env = AtariEnv(action_names=("LEFT", "DOWN"), full_action_space=True)
+    assert env.action_space.n == 2
+    pressed = _inner_action_set(env)
+    assert pressed[env.class_to_env_action(0)] == ale_py.Action.LEFT
+    assert pressed[env.class_to_env_action(1)] == ale_py.Action.DOWN
+    env.close()
+
+
+def test_bad_action_names_and_indices_fail_loudly() -> None:
+    meanings = ["NOOP", "UP", "RIGHT", "LEFT", "DOWN"]
+    with pytest.raises(ValueError, match="not in this game's action set"):
+        map_action_names(["UP", "FIRE"], meanings)
+    with pytest.raises(ValueError, match="unknown ALE action"):
+        map_action_names(["JUMP"], meanings)
+    with pytest.raises(ValueError, match="duplicates"):
+        map_action_names(["UP", "UP"], meanings)
+    env = AtariEnv()
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="out of range"):
+        env.step(4)
+    with pytest.raises(ValueError, match="integer class index"):
+        env.step(np.array([0.5]))
+    env.close()
+
+
+def test_same_seed_same_episode() -> None:
+    """Sticky actions draw from the emulator's RNG, which reset(seed) reseeds: episodes replay."""
+    screens = []
+    for _ in range(2):
+        env = AtariEnv()
+        obs, _ = env.reset(seed=7)
+        for t in range(120):
+            obs, *_ = env.step(t // 10 % 4)
+        screens.append(obs["pixels"])
+        env.close()
+    np.testing.assert_array_equal(screens[0], screens[1])
+
+
+def test_time_limit_truncates() -> None:
+    cfg = AtariEnvConfig(max_episode_steps=5)
+    env = gym.make(cfg.gym_id, disable_env_checker=True, **cfg.gym_kwargs)
+    assert env.get_wrapper_attr("_max_episode_steps") == 5
+    env.reset(seed=0)
+    flags = [env.step(0)[3] for _ in range(5)]
+    assert flags == [False] * 4 + [True]
+    env.close()
+
+
+@pytest.mark.parametrize("use_async", [False, True])
+def test_lerobot_make_env_vectorised(use_async: bool) -> None:
+    from lerobot.envs.factory import make_env
+
+    cfg = AtariEnvConfig(max_episode_steps=8)
+    vec = make_env(cfg, n_envs=2, use_async_envs=use_async)[cfg.type][0]
+    try:
+        assert isinstance(vec, gym.vector.AsyncVectorEnv if use_async else gym.vector.SyncVectorEnv)
+        obs, _ = vec.reset(seed=[0, 1])
+        assert obs["pixels"].shape == (2, 210, 160, 3) and obs["pixels"].dtype == np.uint8
+        # lerobot-eval steps with the policy's (B, 1) int64 actions.
+        for _ in range(8):
+            obs, reward, terminated, truncated, _ = vec.step(np.array([[2], [1]], dtype=np.int64))
+        assert reward.shape == (2,) and truncated.all()
+        assert list(vec.call("_max_episode_steps")) == [8, 8]
+        assert list(vec.call("task")) == ["MsPacman-v5"] * 2
+        assert all("MsPacman" in d for d in vec.call("task_description"))
+        assert np.stack(vec.call("render")).shape == (2, 210, 160, 3)
+    finally:
+        vec.close()
+
+
+def test_env_adopts_policy_names_from_the_command_line(tmp_path, monkeypatch) -> None:
+    (tmp_path / "config.json").write_text(json.dumps({"type": "swinplus", "action_names": ["LEFT", "UP"]}))
+    monkeypatch.setattr(sys, "argv", ["lerobot-eval", f"--policy.path={tmp_path}", "--env.type=atari"])
+    assert AtariEnvConfig().action_names == ["LEFT", "UP"]
+    # An explicit --env.action_names that disagrees with the policy is refused.
+    monkeypatch.setattr(
+        sys, "argv", ["lerobot-eval", f"--policy.path={tmp_path}", "--env.action_names=[UP,LEFT]"]
+    )
+    with pytest.raises(ValueError, match="differ from the env's"):
+        AtariEnvConfig(action_names=["UP", "LEFT"])
+    assert AtariEnvConfig(action_names=["LEFT", "UP"]).action_names == ["LEFT", "UP"]
+
+
+def test_check_action_names() -> None:
+    check_action_names(PAPER_ACTIONS, list(PAPER_ACTIONS))
+    with pytest.raises(ValueError, match="wrong buttons"):
+        check_action_names(["UP", "LEFT", "RIGHT", "DOWN"], PAPER_ACTIONS)
