@@ -4,7 +4,7 @@
 column holds PNG bytes as they are (`struct<bytes, path>`, what `datasets.Image` stores), and
 registers it through lerobot's public `LeRobotDatasetMetadata` API (`save_episode_tasks`,
 `save_episode`, `finalize`), so `meta/` (info, tasks, episodes, stats) is lerobot's own code.
-It skips what makes the plain loop slow on Atari screens (measured, docs/performance_convert.md):
+It skips what makes the plain loop slow on Atari screens (measured, docs/performance.md):
 a PNG re-encode per frame in `add_frame`, a per-row `datasets.map` to embed the files, and
 image statistics over sampled frames decoded again. Image statistics come instead from exact
 per-channel histograms of every frame, computed by the decode workers.
