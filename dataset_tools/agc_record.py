@@ -43,6 +43,7 @@ from dataset_tools.agc_layout import (
     write_screen,
     write_trajectory_text,
 )
+from dataset_tools.cli_signals import signals_raise_keyboard_interrupt
 
 SUPPORTED_GAMES = ("mspacman",)
 SUMMARY_FILE = "agc_record.jsonl"
@@ -253,32 +254,28 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _raise_interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """The console script: one JSON line per finished episode, then a JSON summary line."""
     args = build_parser().parse_args(argv)
     # SIGTERM unwinds like Ctrl-C; SIGINT too even when the shell started us with it ignored
     # (background jobs of non-interactive shells), so `kill -INT` always drops the unfinished episode.
-    previous = {sig: signal.signal(sig, _raise_interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        episodes = record(
-            args.game,
-            args.episodes,
-            args.output,
-            seed=args.seed,
-            frame_skip=args.frame_skip,
-            sticky=args.sticky,
-            depth=args.depth,
-            shallow_depth=args.shallow_depth,
-            danger_radius=args.danger_radius,
-            max_steps=args.max_steps,
-            first_id=args.first_id,
-            overwrite=args.overwrite,
-            progress=not args.no_progress,
-        )
+        with signals_raise_keyboard_interrupt(signal.SIGINT, signal.SIGTERM):
+            episodes = record(
+                args.game,
+                args.episodes,
+                args.output,
+                seed=args.seed,
+                frame_skip=args.frame_skip,
+                sticky=args.sticky,
+                depth=args.depth,
+                shallow_depth=args.shallow_depth,
+                danger_radius=args.danger_radius,
+                max_steps=args.max_steps,
+                first_id=args.first_id,
+                overwrite=args.overwrite,
+                progress=not args.no_progress,
+            )
     except RecordingInterrupted as e:
         for s in e.finished:
             print(json.dumps(s))
@@ -290,9 +287,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValueError, FileExistsError) as e:
         print(f"agc-record: error: {e}", file=sys.stderr)
         return 2
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
     for s in episodes:
         print(json.dumps(s))
     scores = [s["score"] for s in episodes]

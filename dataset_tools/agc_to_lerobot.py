@@ -27,6 +27,7 @@ from dataset_tools.agc_layout import PAPER_ACTIONS, screens_dir, trajectory_path
 from dataset_tools.agc_parser import count_screens, read_trajectory, repair_trajectory
 from dataset_tools.agc_summary import SUMMARY_FILE, SummaryBuilder
 from dataset_tools.atomic_dir import atomic_dir, check_destination
+from dataset_tools.cli_signals import signals_raise_keyboard_interrupt
 
 logger = logging.getLogger("agc-to-lerobot")
 
@@ -280,10 +281,6 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _raise_interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """The console script: prints the summary as JSON; user errors print one line and return 2."""
     args = build_parser().parse_args(argv)
@@ -292,25 +289,25 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     quiet_opencv()  # this process is ours: bad screens are reported by our one-line errors
     # `kill` (SIGTERM) unwinds like Ctrl-C, so that the temporary output is removed on the way out.
-    previous = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
-        summary = convert(
-            args.agc_root,
-            args.game,
-            args.output,
-            repo_id=args.repo_id,
-            actions=args.actions,
-            stride=args.stride,
-            trajectories=args.trajectories,
-            max_trajectories=args.max_trajectories,
-            min_score=args.min_score,
-            workers=args.workers,
-            storage=args.storage,
-            overwrite=args.overwrite,
-            fps=args.fps,
-            strict=args.strict,
-            recompress=args.recompress,
-        )
+        with signals_raise_keyboard_interrupt(signal.SIGTERM):
+            summary = convert(
+                args.agc_root,
+                args.game,
+                args.output,
+                repo_id=args.repo_id,
+                actions=args.actions,
+                stride=args.stride,
+                trajectories=args.trajectories,
+                max_trajectories=args.max_trajectories,
+                min_score=args.min_score,
+                workers=args.workers,
+                storage=args.storage,
+                overwrite=args.overwrite,
+                fps=args.fps,
+                strict=args.strict,
+                recompress=args.recompress,
+            )
     except AgcError as e:
         print(f"agc-to-lerobot: error: {e}", file=sys.stderr)
         return 2
@@ -320,8 +317,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as e:  # disk full, permissions: not a bug, but not the input's fault either
         print(f"agc-to-lerobot: error: {e}", file=sys.stderr)
         return 1
-    finally:
-        signal.signal(signal.SIGTERM, previous)
     print(json.dumps(summary, indent=2))
     return 0
 
