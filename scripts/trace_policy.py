@@ -1,0 +1,55 @@
+"""Play one Ms. Pac-Man episode with a trained swinplus checkpoint and print, per decision, the
+chosen action, the softmax of the heads' mean and the player's RAM position.
+
+    .venv/bin/python scripts/trace_policy.py CKPT/pretrained_model --seed 1000 --steps 200
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import torch
+from lerobot.policies.factory import make_pre_post_processors
+
+from lerobot_swinplus import SwinPlusPolicy
+from lerobot_swinplus.envs.atari_env import AtariEnv
+from lerobot_swinplus.expert.mspacman_ram import PLAYER_X, PLAYER_Y
+from lerobot_swinplus.modeling_swinplus import combine_heads
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("checkpoint")
+    parser.add_argument("--seed", type=int, default=1000)
+    parser.add_argument("--steps", type=int, default=200)
+    parser.add_argument("--sticky", type=float, default=0.0, help="repeat_action_probability")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    policy = SwinPlusPolicy.from_pretrained(args.checkpoint).eval()
+    pre, _ = make_pre_post_processors(policy.config, pretrained_path=args.checkpoint)
+    env = AtariEnv(action_names=policy.config.action_names, repeat_action_probability=args.sticky)
+    obs, _ = env.reset(seed=args.seed)
+    score = 0.0
+    for t in range(args.steps):
+        image = torch.from_numpy(obs["pixels"]).permute(2, 0, 1).float()[None] / 255.0  # (1, 3, 210, 160)
+        with torch.no_grad():
+            logits = combine_heads(
+                policy.head_logits(pre({"observation.image": image})), policy.config.inference_head
+            )
+        probs = logits.softmax(-1)[0]
+        action = int(probs.argmax())
+        ram = env.ale.getRAM()
+        print(
+            f"{t:5d} {policy.config.action_names[action]:>5} p={probs.numpy().round(2)} "
+            f"x={ram[PLAYER_X]} y={ram[PLAYER_Y]} score={score:.0f}"
+        )
+        obs, reward, terminated, truncated, _ = env.step(action)
+        score += reward
+        if terminated or truncated:
+            break
+
+
+if __name__ == "__main__":
+    main()
