@@ -3,7 +3,7 @@
 Every stage runs the project's real command-line entry points (`agc-record`, `agc-to-lerobot`,
 `lerobot-train`, `lerobot-eval`) as subprocesses, so the job exercises exactly what a user runs.
 
-    swinplus-pipeline --output runs/main                  # default size, ~15 min on 2 CPU cores
+    swinplus-pipeline --output runs/main                  # default size, ~20 min on 2 CPU cores
     swinplus-pipeline --output runs/paper --scale paper   # the paper's 9,216 frames x 100 epochs
     swinplus-pipeline --output runs/agc --agc-root AGC    # the real AGC release instead of recording
 

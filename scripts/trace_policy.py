@@ -28,23 +28,36 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=200)
     parser.add_argument("--sticky", type=float, default=0.0, help="repeat_action_probability")
     parser.add_argument("--episodes", type=int, help="play this many full episodes, print only their scores")
+    parser.add_argument("--sample", action="store_true", help="sample from the softmax instead of the argmax")
     args = parser.parse_args()
     torch.set_num_threads(1)
     policy = SwinPlusPolicy.from_pretrained(args.checkpoint).eval()
     pre, _ = make_pre_post_processors(policy.config, pretrained_path=args.checkpoint)
     env = AtariEnv(action_names=policy.config.action_names, repeat_action_probability=args.sticky)
     if args.episodes:
-        scores = [play(policy, pre, env, args.seed + i, None, verbose=False) for i in range(args.episodes)]
+        scores = [
+            play(policy, pre, env, args.seed + i, None, verbose=False, sample=args.sample)
+            for i in range(args.episodes)
+        ]
         for i, score in enumerate(scores):
             print(f"seed {args.seed + i}: {score:.0f}")
         print(f"mean {sum(scores) / len(scores):.1f} over {len(scores)} episodes")
     else:
-        play(policy, pre, env, args.seed, args.steps, verbose=True)
+        play(policy, pre, env, args.seed, args.steps, verbose=True, sample=args.sample)
 
 
-def play(policy: SwinPlusPolicy, pre, env: AtariEnv, seed: int, steps: int | None, verbose: bool) -> float:
+def play(
+    policy: SwinPlusPolicy,
+    pre,
+    env: AtariEnv,
+    seed: int,
+    steps: int | None,
+    verbose: bool,
+    sample: bool = False,
+) -> float:
     """One episode (or `steps` decisions); returns the score."""
     obs, _ = env.reset(seed=seed)
+    rng = torch.Generator().manual_seed(seed)
     score, t = 0.0, 0
     while steps is None or t < steps:
         image = torch.from_numpy(obs["pixels"]).permute(2, 0, 1).float()[None] / 255.0  # (1, 3, 210, 160)
@@ -53,7 +66,7 @@ def play(policy: SwinPlusPolicy, pre, env: AtariEnv, seed: int, steps: int | Non
                 policy.head_logits(pre({"observation.image": image})), policy.config.inference_head
             )
         probs = logits.softmax(-1)[0]
-        action = int(probs.argmax())
+        action = int(torch.multinomial(probs, 1, generator=rng)) if sample else int(probs.argmax())
         if verbose:
             ram = env.ale.getRAM()
             print(
