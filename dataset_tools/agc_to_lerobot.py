@@ -278,12 +278,29 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--strict", action="store_true", help="known release quirks are errors, not repairs")
     p.add_argument("--overwrite", action="store_true", help="replace an existing output folder")
+    p.add_argument(
+        "--push-to-hub",
+        action="store_true",
+        help="upload the finished dataset to the hub as --repo-id (LeRobotDataset.push_to_hub)",
+    )
+    p.add_argument("--private", action="store_true", help="with --push-to-hub: create a private repo")
     return p
+
+
+def push_dataset(root: Path, repo_id: str, game: str, private: bool = False) -> None:
+    """Upload a converted dataset through LeRobot's own path (files, dataset card, version tag)."""
+    from lerobot.datasets import LeRobotDataset
+
+    dataset = LeRobotDataset(repo_id, root=root)
+    dataset.push_to_hub(tags=["atari", "agc", game, "imitation-learning"], private=private or None)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """The console script: prints the summary as JSON; user errors print one line and return 2."""
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.push_to_hub and (not args.repo_id or args.repo_id.startswith("local/")):
+        parser.error("--push-to-hub needs --repo-id <user>/<name> (the hub repo to create)")
     logging.basicConfig(level=logging.WARNING, format="agc-to-lerobot: %(levelname)s: %(message)s")
     from dataset_tools.agc_screens import quiet_opencv
 
@@ -318,6 +335,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"agc-to-lerobot: error: {e}", file=sys.stderr)
         return 1
     print(json.dumps(summary, indent=2))
+    if args.push_to_hub:
+        push_dataset(args.output, args.repo_id, args.game, args.private)
+        print(f"agc-to-lerobot: pushed {args.output} to the hub as dataset {args.repo_id}", file=sys.stderr)
     return 0
 
 

@@ -10,6 +10,11 @@ Each stage has three Swin+ blocks, and every block's output is returned (for the
     (c) reverse   the same shifted attention on (b)'s arrangement, then roll(+s) on the real grid,
                   restoring the stage's original token order.
 
+The same class builds the standard Swin Transformer used as a Table 4 comparison
+(`block_order="swin"`, `patch_embedding="linear"`, `use_padding_mask=False`): blocks alternate
+W-MSA and SW-MSA, and the shifted one rolls back right after attention (our `reverse` mode with
+no preceding shift), so every block's output is in the original token order.
+
 Removing the padded rows/columns from a padded grid rolled by -s leaves exactly the real grid
 rolled by -s, so "(b) keeps the shifted order and crops" equals "roll the real grid by -s"; that
 is how block (b)'s output order is defined and tested.
@@ -43,6 +48,11 @@ def block_modes(depth: int) -> tuple[str, ...]:
     return ("plain",) + ("shift",) * (depth - 2) + ("reverse",)
 
 
+def swin_block_modes(depth: int) -> tuple[str, ...]:
+    """Standard Swin order: W-MSA, SW-MSA (rolled back after attention), W-MSA, ..."""
+    return tuple("plain" if k % 2 == 0 else "reverse" for k in range(depth))
+
+
 class WindowAttention(nn.Module):
     """Multi-head self-attention inside windows with a relative position bias.
 
@@ -65,6 +75,7 @@ class WindowAttention(nn.Module):
         self.relative_position_bias_table = nn.Parameter(torch.zeros((2 * window - 1) ** 2, num_heads))
         nn.init.trunc_normal_(self.relative_position_bias_table, std=0.02)
         self.register_buffer("relative_position_index", relative_position_index(window), persistent=False)
+        self._bias_cache: tuple[tuple, Tensor] | None = None
         self.fused = True
         self.keep_weights = False
         self.last_weights: Tensor | None = None
@@ -75,13 +86,32 @@ class WindowAttention(nn.Module):
         bias = self.relative_position_bias_table[self.relative_position_index.view(-1)]
         return bias.view(n, n, self.num_heads).permute(2, 0, 1)
 
+    def bias_and_mask(self, mask: Tensor | None, nw: int) -> Tensor:
+        """`(nW, heads, N, N)`: relative position bias plus the block's mask.
+
+        Without autograd (evaluation) the sum is cached: it depends only on the bias table and the
+        fixed mask. The key holds the table's storage and version counter (bumped by
+        `load_state_dict` and optimiser steps, a new storage after `.to(device)`), so a changed
+        table is never served stale.
+        """
+        table = self.relative_position_bias_table
+        key = (table.data_ptr(), table._version, None if mask is None else mask.data_ptr(), nw)
+        if not torch.is_grad_enabled() and self._bias_cache is not None and self._bias_cache[0] == key:
+            return self._bias_cache[1]
+        bias = self.relative_position_bias()[None]  # (1, heads, N, N)
+        bias = bias + mask[:, None] if mask is not None else bias.expand(nw, -1, -1, -1)
+        if not torch.is_grad_enabled():
+            self._bias_cache = (key, bias)
+        else:
+            self._bias_cache = None
+        return bias
+
     def forward(self, x: Tensor, mask: Tensor | None) -> Tensor:
         b, nw, n, c = x.shape
         # (B, nW, N, 3C) -> (3, B, nW, heads, N, head_dim)
         qkv = self.qkv(x).view(b, nw, n, 3, self.num_heads, self.head_dim).permute(3, 0, 1, 4, 2, 5)
         q, k, v = qkv.unbind(0)
-        bias = self.relative_position_bias()[None]  # (1, heads, N, N)
-        bias = bias + mask[:, None] if mask is not None else bias.expand(nw, -1, -1, -1)  # (nW, heads, N, N)
+        bias = self.bias_and_mask(mask, nw)  # (nW, heads, N, N)
         dropout = self.attn_dropout if self.training else 0.0
         if self.fused and not self.keep_weights:
             # 4-D (B, nW*heads, N, d) with a mask broadcast over B: the layout SDPA's fused CPU
@@ -191,6 +221,24 @@ class PatchEncoder(nn.Module):
         return self.norm(self.proj(x).permute(0, 2, 3, 1))
 
 
+class LinearPatchEmbedding(nn.Module):
+    """Swin's linear embedding: flatten each patch's pixels and project them,
+    `(B, C, H, W)` -> `(B, H/ph, W/pw, D)`. (The same function class as a conv with kernel = stride =
+    patch; the paper contrasts the two, so the `swin` backbone keeps the linear form.)"""
+
+    def __init__(self, in_channels: int, dim: int, patch: tuple[int, int]):
+        super().__init__()
+        self.patch = patch
+        self.proj = nn.Linear(in_channels * patch[0] * patch[1], dim)
+        self.norm = nn.LayerNorm(dim)
+
+    def forward(self, x: Tensor) -> Tensor:
+        b, c, h, w = x.shape
+        ph, pw = self.patch
+        x = x.view(b, c, h // ph, ph, w // pw, pw).permute(0, 2, 4, 1, 3, 5).reshape(b, h // ph, w // pw, -1)
+        return self.norm(self.proj(x))
+
+
 class PatchMerging(nn.Module):
     """Concatenate 2x2 neighbouring tokens: `(B, H, W, C)` -> `(B, ceil(H/2), ceil(W/2), 4C)`.
 
@@ -236,9 +284,16 @@ class SwinPlusBackbone(nn.Module):
         proj_dropout: float = 0.0,
         mask_value: float = -100.0,
         use_padding_mask: bool = True,
+        block_order: str = "swinplus",
+        patch_embedding: str = "conv",
     ):
         super().__init__()
-        self.patch_encoder = PatchEncoder(in_channels, embed_dims[0], patch_size)
+        if block_order not in ("swinplus", "swin"):
+            raise ValueError(f"`block_order` must be 'swinplus' or 'swin', got {block_order!r}")
+        if patch_embedding not in ("conv", "linear"):
+            raise ValueError(f"`patch_embedding` must be 'conv' or 'linear', got {patch_embedding!r}")
+        embed = PatchEncoder if patch_embedding == "conv" else LinearPatchEmbedding
+        self.patch_encoder = embed(in_channels, embed_dims[0], patch_size)
         grid = (input_size[0] // patch_size[0], input_size[1] // patch_size[1])
         self.grids: list[tuple[int, int]] = []
         self.merges = nn.ModuleList()
@@ -248,7 +303,7 @@ class SwinPlusBackbone(nn.Module):
                 self.merges.append(PatchMerging(embed_dims[i - 1], dim))
                 grid = merged_grid(grid)
             self.grids.append(grid)
-            modes = block_modes(depth)
+            modes = block_modes(depth) if block_order == "swinplus" else swin_block_modes(depth)
             blocks = nn.ModuleList(
                 SwinPlusBlock(
                     dim,

@@ -11,6 +11,8 @@ from lerobot.utils.constants import ACTION
 
 # Heads that `select_action` can read from: one of the six block heads, or the mean of their logits.
 HEAD_CHOICES = ("mean", "first", "last", "0", "1", "2", "3", "4", "5")
+# Backbones behind the same Preprocessor and Action model (Table 4 of the paper).
+BACKBONES = ("swinplus", "swin", "vit", "dt")
 
 
 def _pair(name: str, value: Any) -> tuple[int, int]:
@@ -32,6 +34,11 @@ class SwinPlusConfig(PreTrainedConfig):
     `lerobot-train` itself (`--batch_size=16`), not of the policy.
 
     Args:
+        backbone: `swinplus` (the paper's model), or a Table 4 comparison behind the same
+            Preprocessor and Action model: `swin` (standard Swin: linear patch embedding, W-MSA /
+            SW-MSA with reverse, no padding mask, shift floor(window/2)), `vit` (a ViT over the same
+            patches) or `dt` (a Decision Transformer over the last `dt_context` frames). See
+            docs/backbones.md.
         input_size: (H, W) of the preprocessed image fed to the Patch Encoder.
         patch_size: (H, W) of one patch; kernel = stride of the Patch Encoder convolution.
         embed_dims: token dimension of each stage; patch merging between stages multiplies it.
@@ -50,6 +57,13 @@ class SwinPlusConfig(PreTrainedConfig):
         inference_head: which head(s) `select_action` reads: "mean" (mean of the six heads' logits),
             "first"/"last" block, or an index 0..5 (stage-major order). See docs/validation.md.
         background_frames: frames sampled from the dataset to build the background image.
+        vit_dim, vit_heads: token width and attention heads of the `vit` backbone (its depth is
+            `sum(depths)`, so it has as many blocks and heads as Swin+).
+        dt_context: frames (and returns-to-go, previous actions) in the `dt` backbone's context.
+        dt_dim, dt_heads: token width and attention heads of the `dt` GPT (depth `sum(depths)`).
+        dt_return_horizon: the `dt` return-to-go of step t is the sum of the next
+            `dt_return_horizon` rewards (a horizon-truncated return, see docs/backbones.md).
+        dt_return_scale: returns-to-go are divided by this before they are embedded.
         action_names: the action set in class-index order (filled from the dataset).
     """
 
@@ -63,6 +77,8 @@ class SwinPlusConfig(PreTrainedConfig):
             "ACTION": NormalizationMode.IDENTITY,
         }
     )
+
+    backbone: str = "swinplus"
 
     # Table 3.
     input_size: tuple[int, int] = (252, 234)
@@ -84,6 +100,15 @@ class SwinPlusConfig(PreTrainedConfig):
     # Preprocessor.
     background_frames: int = 512
 
+    # Comparison backbones (Table 4); the paper does not give their sizes.
+    vit_dim: int = 64
+    vit_heads: int = 4
+    dt_context: int = 4
+    dt_dim: int = 128
+    dt_heads: int = 4
+    dt_return_horizon: int = 32
+    dt_return_scale: float = 100.0
+
     # Filled from the dataset's `action` feature.
     action_names: list[str] = field(default_factory=list)
 
@@ -97,6 +122,8 @@ class SwinPlusConfig(PreTrainedConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        if self.backbone not in BACKBONES:
+            raise ValueError(f"`backbone` must be one of {BACKBONES}, got {self.backbone!r}")
         self.input_size = _pair("input_size", self.input_size)
         self.patch_size = _pair("patch_size", self.patch_size)
         for name in ("embed_dims", "depths", "num_heads"):
@@ -128,6 +155,14 @@ class SwinPlusConfig(PreTrainedConfig):
                 raise ValueError(f"stage {stage}: dims, heads and depths must be >= 1")
             if dim % heads:
                 raise ValueError(f"`num_heads[{stage}]`={heads} must divide `embed_dims[{stage}]`={dim}")
+        for name in ("vit_dim", "vit_heads", "dt_context", "dt_dim", "dt_heads", "dt_return_horizon"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"`{name}` must be >= 1, got {getattr(self, name)}")
+        for dim, heads in (("vit_dim", "vit_heads"), ("dt_dim", "dt_heads")):
+            if getattr(self, dim) % getattr(self, heads):
+                raise ValueError(f"`{heads}`={getattr(self, heads)} must divide `{dim}`={getattr(self, dim)}")
+        if self.dt_return_scale <= 0:
+            raise ValueError(f"`dt_return_scale` must be > 0, got {self.dt_return_scale}")
         for stage in range(1, len(self.embed_dims)):
             # Patch merging concatenates 2x2 neighbours: the dim grows 4x (32 -> 128).
             if self.embed_dims[stage] != 4 * self.embed_dims[stage - 1]:
@@ -226,14 +261,23 @@ class SwinPlusConfig(PreTrainedConfig):
     def get_scheduler_preset(self) -> None:
         return None
 
+    # The `dt` backbone reads a context of past frames and actions, and the rewards from the
+    # context's first step to `dt_return_horizon` steps after the current one (for the returns-to-go).
+    # The others see the current frame only. Indices are in frames of the dataset.
     @property
-    def observation_delta_indices(self) -> None:
-        return None
+    def context_indices(self) -> list[int]:
+        return list(range(1 - self.dt_context, 1))
 
     @property
-    def action_delta_indices(self) -> None:
-        return None
+    def observation_delta_indices(self) -> list[int] | None:
+        return self.context_indices if self.backbone == "dt" else None
 
     @property
-    def reward_delta_indices(self) -> None:
-        return None
+    def action_delta_indices(self) -> list[int] | None:
+        return self.context_indices if self.backbone == "dt" else None
+
+    @property
+    def reward_delta_indices(self) -> list[int] | None:
+        if self.backbone != "dt":
+            return None
+        return list(range(1 - self.dt_context, self.dt_return_horizon))

@@ -7,6 +7,11 @@ Head `k` (stage-major, k = 0..5 for Table 3) reads block k's output:
 The loss is Eq. 6: the sum of the heads' cross-entropies, weighted 1 for each stage's first block
 and 1/sqrt(N) for the N = 4 augmented (shifted) ones. The paper writes Eq. 6 as a squared
 difference but its text, which we follow, says categorical cross-entropy.
+
+`config.backbone` swaps the backbone for a Table 4 comparison (`swin`, `vit`, `dt`); the
+Preprocessor, the Action model (one head per block) and the weighted loss stay the same. The `dt`
+backbone reads a context of frames, returns-to-go and previous actions: from LeRobot's delta
+indices in training, from a queue of the episode's past steps in `select_action`.
 """
 
 from __future__ import annotations
@@ -19,8 +24,60 @@ from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import ACTION
 from torch import Tensor, nn
 
+from .backbone_dt import DecisionTransformerBackbone
 from .backbone_swinplus import SwinPlusBackbone
+from .backbone_vit import ViTBackbone
 from .configuration_swinplus import SwinPlusConfig
+
+REWARD = "next.reward"
+
+
+def make_backbone(config: SwinPlusConfig) -> nn.Module:
+    """The backbone named by `config.backbone`; each exposes `out_dims` and `out_grids` per block."""
+    common = dict(in_channels=config.in_channels, input_size=config.input_size, patch_size=config.patch_size)
+    swin = dict(
+        embed_dims=config.embed_dims,
+        depths=config.depths,
+        num_heads=config.num_heads,
+        window=config.window_size,
+        mlp_ratio=config.mlp_ratio,
+        attn_dropout=config.attn_dropout,
+        mask_value=config.mask_value,
+    )
+    if config.backbone == "swinplus":
+        return SwinPlusBackbone(**common, **swin, shift=config.effective_shift)
+    if config.backbone == "swin":
+        # Standard Swin: shift floor(W/2), no padding mask (the padded grid is attended as real
+        # tokens), linear patch embedding, W-MSA / SW-MSA with reverse.
+        return SwinPlusBackbone(
+            **common,
+            **swin,
+            shift=max(config.window_size // 2, 1),
+            use_padding_mask=False,
+            block_order="swin",
+            patch_embedding="linear",
+        )
+    depth = config.num_block_outputs
+    if config.backbone == "vit":
+        return ViTBackbone(
+            **common,
+            dim=config.vit_dim,
+            depth=depth,
+            num_heads=config.vit_heads,
+            mlp_ratio=config.mlp_ratio,
+            attn_dropout=config.attn_dropout,
+        )
+    return DecisionTransformerBackbone(
+        **common,
+        frame_dim=config.embed_dims[0],
+        dim=config.dt_dim,
+        depth=depth,
+        num_heads=config.dt_heads,
+        context=config.dt_context,
+        num_actions=config.num_classes,
+        mlp_ratio=config.mlp_ratio,
+        attn_dropout=config.attn_dropout,
+    )
 
 
 class ActionHead(nn.Module):
@@ -47,30 +104,22 @@ class ActionHead(nn.Module):
 
 
 class SwinPlusModel(nn.Module):
-    """Backbone + Action model: preprocessed image `(B, 3, H, W)` -> list of logits `(B, K)`, one per block."""
+    """Backbone + Action model: backbone inputs -> list of logits `(B, K)`, one per block.
+
+    For the image backbones the input is the preprocessed image `(B, 3, H, W)`; for `dt` it is
+    `(frames, returns, actions, pad)` as documented in `DecisionTransformerBackbone.tokens`.
+    """
 
     def __init__(self, config: SwinPlusConfig):
         super().__init__()
-        self.backbone = SwinPlusBackbone(
-            in_channels=config.in_channels,
-            input_size=config.input_size,
-            patch_size=config.patch_size,
-            embed_dims=config.embed_dims,
-            depths=config.depths,
-            num_heads=config.num_heads,
-            window=config.window_size,
-            shift=config.effective_shift,
-            mlp_ratio=config.mlp_ratio,
-            attn_dropout=config.attn_dropout,
-            mask_value=config.mask_value,
-        )
+        self.backbone = make_backbone(config)
         self.heads = nn.ModuleList(
             ActionHead(dim, grid, config.head_hidden_dim, config.num_classes, config.dropout)
             for dim, grid in zip(self.backbone.out_dims, self.backbone.out_grids, strict=True)
         )
 
-    def forward(self, image: Tensor) -> list[Tensor]:
-        return [head(f) for head, f in zip(self.heads, self.backbone(image), strict=True)]
+    def forward(self, *inputs: Tensor) -> list[Tensor]:
+        return [head(f) for head, f in zip(self.heads, self.backbone(*inputs), strict=True)]
 
 
 def combine_heads(logits: list[Tensor], choice: str) -> Tensor:
@@ -97,22 +146,95 @@ class SwinPlusPolicy(PreTrainedPolicy):
         self.config = config
         self.model = SwinPlusModel(config)
         self.register_buffer("head_weights", torch.tensor(config.head_weights), persistent=False)
+        if config.backbone == "dt":
+            # The return-to-go the agent asks for in the game: the largest (scaled) horizon return
+            # seen in training. A persistent buffer, so it travels in model.safetensors.
+            self.register_buffer("target_return", torch.zeros(()))
+        self._context: list[tuple[Tensor, Tensor]] = []  # dt at inference: (frame, action) per past step
+
+    def generate_model_card(
+        self,
+        dataset_repo_id: str,
+        model_type: str,
+        license: str | None,
+        tags: list[str] | None,
+        cfg: Any = None,
+        dataset_meta: Any = None,
+    ) -> Any:
+        """The card `push_model_to_hub` writes (lerobot's template knows nothing of this policy)."""
+        from .model_card import make_model_card
+
+        steps = getattr(cfg, "steps", None)
+        return make_model_card(
+            self.config, dataset_repo_id, {"steps": steps} if steps else None, license=license
+        )
 
     def get_optim_params(self) -> Any:
         return self.parameters()
 
     def reset(self) -> None:
-        """Single-frame policy: nothing to reset between episodes."""
+        """Start of an episode: forget the `dt` context (the other backbones keep no state)."""
+        self._context = []
+
+    # ---- the dt context -----------------------------------------------------------------------
+    def dt_training_inputs(self, batch: dict[str, Tensor]) -> tuple[Tensor, ...]:
+        """`(frames, returns, actions, pad)` from a batch loaded with the config's delta indices.
+
+        `batch[image]` is `(B, K, 3, H, W)`, `batch["action"]` `(B, K, 1)`, `batch["next.reward"]`
+        `(B, K + horizon - 1, 1)`. The return-to-go of context step k is the sum of the rewards of
+        steps k .. k + horizon - 1 that lie inside the episode.
+        """
+        cfg = self.config
+        frames = batch[cfg.image_key]
+        b, k = frames.shape[:2]
+        pad = batch.get(f"{cfg.image_key}_is_pad", torch.zeros(b, k, dtype=torch.bool, device=frames.device))
+        reward = batch[REWARD].reshape(b, -1).float()
+        reward_pad = batch.get(f"{REWARD}_is_pad")
+        if reward_pad is not None:
+            reward = reward.masked_fill(reward_pad.bool(), 0.0)
+        returns = reward.unfold(1, cfg.dt_return_horizon, 1).sum(-1) / cfg.dt_return_scale  # (B, K)
+        actions = batch[ACTION].reshape(b, k)
+        return frames, returns, actions, pad.bool()
+
+    def dt_inference_inputs(self, frame: Tensor) -> tuple[Tensor, ...]:
+        """Context from this episode's past steps plus the current frame `(B, 3, H, W)`; steps
+        before the episode start are pad, every return-to-go is `target_return`."""
+        k = self.config.dt_context
+        past = self._context[-(k - 1) :] if k > 1 else []
+        n_pad = k - 1 - len(past)
+        b = frame.shape[0]
+        frames = [frame] * n_pad + [f for f, _ in past] + [frame]
+        blank = torch.zeros(b, dtype=torch.long, device=frame.device)
+        # The current step's action is the one being predicted: a placeholder that the model drops.
+        actions = [blank] * n_pad + [a for _, a in past] + [blank]
+        pad = torch.zeros(b, k, dtype=torch.bool, device=frame.device)
+        pad[:, :n_pad] = True
+        returns = self.target_return.expand(b, k)
+        return torch.stack(frames, 1), returns, torch.stack(actions, 1), pad
 
     def head_logits(self, batch: dict[str, Tensor]) -> list[Tensor]:
-        """Logits of every head, `num_block_outputs` tensors of shape `(B, K)`."""
+        """Logits of every head, `num_block_outputs` tensors of shape `(B, K)` (training batches)."""
+        if self.config.backbone == "dt":
+            return self.model(*self.dt_training_inputs(batch))
         return self.model(batch[self.config.image_key])
+
+    def targets(self, batch: dict[str, Tensor]) -> Tensor:
+        """`(B,)` int64 class labels: the action arrives as `(B, 1)` or `(1, B)`; for `dt` as
+        `(B, K, 1)`, whose last step is the current one."""
+        action = batch[ACTION]
+        if self.config.backbone == "dt":
+            return action.reshape(action.shape[0], -1)[:, -1].long()
+        return action.reshape(-1).long()
 
     def forward(self, batch: dict[str, Tensor], reduction: str = "mean") -> tuple[Tensor, dict[str, float]]:
         logits = self.head_logits(batch)
-        target = batch[ACTION].reshape(-1).long()  # (B,): arrives as (B, 1) or (1, B)
+        target = self.targets(batch)
         if target.numel() != logits[0].shape[0]:
             raise ValueError(f"expected one action per sample, got action shape {tuple(batch[ACTION].shape)}")
+        if self.config.backbone == "dt" and self.training:
+            with torch.no_grad():
+                returns = self.dt_training_inputs(batch)[1][:, -1]
+                self.target_return.copy_(torch.maximum(self.target_return, returns.max()))
         per_head = torch.stack([F.cross_entropy(lg, target, reduction="none") for lg in logits])  # (heads, B)
         per_sample = (self.head_weights[:, None] * per_head).sum(0)  # (B,)
         info: dict[str, float] = {}
@@ -135,6 +257,17 @@ class SwinPlusPolicy(PreTrainedPolicy):
 
     @torch.no_grad()
     def select_action(self, batch: dict[str, Tensor], **kwargs: Any) -> Tensor:
-        """`(B, 1)` int64 class indices (argmax of `config.inference_head`'s logits)."""
-        logits = combine_heads(self.head_logits(batch), self.config.inference_head)
-        return logits.argmax(-1, keepdim=True)
+        """`(B, 1)` int64 class indices (argmax of `config.inference_head`'s logits).
+
+        `batch[image]` is the current preprocessed frame `(B, 3, H, W)`; `dt` adds it and the
+        chosen action to its episode context (cleared by `reset`).
+        """
+        frame = batch[self.config.image_key]
+        if self.config.backbone == "dt":
+            logits = self.model(*self.dt_inference_inputs(frame))
+        else:
+            logits = self.model(frame)
+        action = combine_heads(logits, self.config.inference_head).argmax(-1)
+        if self.config.backbone == "dt":
+            self._context = [*self._context[-(self.config.dt_context - 1) :], (frame, action)]
+        return action[:, None]

@@ -20,6 +20,7 @@ import logging
 from dataclasses import dataclass, field
 from typing import Any
 
+import cv2
 import numpy as np
 import torch
 import torch.nn.functional as F
@@ -68,13 +69,31 @@ def sample_dataset_frames(dataset_meta: Any, image_key: str, n_frames: int) -> T
     return torch.stack(frames)
 
 
+def resize_bilinear(x: Tensor, size: tuple[int, int]) -> Tensor:
+    """Bilinear resize (half-pixel centres, no antialias) of `(N, C, H, W)` float to `size`.
+
+    On the CPU this goes through OpenCV, about 10x faster than `F.interpolate` at batch 1 (the
+    lerobot-eval case; see docs/performance.md). Both sample the same points; they differ by the
+    rounding of the interpolation weights (a test holds them within 1e-4 on [-0.5, 0.5] inputs,
+    1.5e-5 seen); other devices use `F.interpolate`.
+    """
+    if x.device.type != "cpu" or x.requires_grad:
+        return F.interpolate(x, size=size, mode="bilinear", align_corners=False)
+    frames = x.float().permute(0, 2, 3, 1).contiguous().numpy()  # (N, H, W, C) for OpenCV
+    out = np.stack([cv2.resize(f, (size[1], size[0]), interpolation=cv2.INTER_LINEAR) for f in frames])
+    if out.ndim == 3:  # OpenCV drops a single channel axis
+        out = out[..., None]
+    return torch.from_numpy(out).permute(0, 3, 1, 2).contiguous()
+
+
 @ProcessorStepRegistry.register(name="swinplus_preprocessor")
 @dataclass
 class SwinPlusPreprocessorStep(ObservationProcessorStep):
     """Background removal + resize + normalisation of one image key.
 
     Input `(B, 3, H, W)` float in [0, 1] (uint8 is accepted and scaled), output
-    `(B, 3, input_size[0], input_size[1])` float32.
+    `(B, 3, input_size[0], input_size[1])` float32. A context of frames `(B, T, 3, H, W)` (the `dt`
+    backbone's training batches) is transformed frame by frame.
     """
 
     image_key: str = "observation.image"
@@ -104,10 +123,12 @@ class SwinPlusPreprocessorStep(ObservationProcessorStep):
         if img.dtype == torch.uint8:
             img = img.float() / 255.0
         background, mean, std = self._state_on(img)
-        diff = img.float() - background  # Eq. 1, (B, 3, H, W)
+        lead = img.shape[:-3]
+        diff = img.float().reshape(-1, *img.shape[-3:]) - background  # Eq. 1, (N, 3, H, W)
         if diff.shape[-2:] != self.input_size:
-            diff = F.interpolate(diff, size=self.input_size, mode="bilinear", align_corners=False)
-        observation[self.image_key] = (diff - mean[:, None, None]) / std[:, None, None]
+            diff = resize_bilinear(diff, self.input_size)
+        out = (diff - mean[:, None, None]) / std[:, None, None]
+        observation[self.image_key] = out.reshape(*lead, *out.shape[1:])
         return observation
 
     def get_config(self) -> dict[str, Any]:

@@ -11,12 +11,15 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import torch
 from lerobot.datasets import LeRobotDataset, LeRobotDatasetMetadata
+from lerobot.datasets.factory import resolve_delta_timestamps
 from lerobot.policies.factory import make_pre_post_processors
+from torch import Tensor
 from tqdm import tqdm
 
 from .modeling_swinplus import SwinPlusPolicy, combine_heads
@@ -33,6 +36,47 @@ def heldout_episodes(meta: LeRobotDatasetMetadata, eval_split: float) -> list[in
     return held
 
 
+def episode_context_batches(
+    dataset: LeRobotDataset, delta_indices: dict[str, list[int]], batch_size: int
+) -> Iterator[dict[str, Any]]:
+    """Batches with the same delta-index contexts `LeRobotDataset(delta_timestamps=...)` gives,
+    built from each frame read once (lerobot's per-sample delta queries cost ~10 ms per index
+    through `datasets`; for `dt` that is ~0.2 s a sample, see docs/performance.md).
+
+    A key with deltas `d` at frame t of an episode [s, e) reads frames clamp(t + d, s, e - 1) and
+    gets `<key>_is_pad` = (t + d < s) | (t + d >= e), exactly lerobot's rule. `dataset` must be
+    loaded without delta timestamps.
+    """
+    columns: dict[str, list[Tensor]] = {key: [] for key in delta_indices}
+    episode = []
+    for i in tqdm(range(len(dataset)), desc="reading frames", unit="frame", leave=False):
+        item = dataset[i]
+        for key in delta_indices:
+            columns[key].append(item[key])
+        episode.append(int(item["episode_index"]))
+    n = len(episode)
+    ep = torch.tensor(episode)
+    # First and one-past-last position of each frame's episode (the dataset is in episode order).
+    starts = torch.zeros(n, dtype=torch.long)
+    ends = torch.zeros(n, dtype=torch.long)
+    for e in ep.unique():
+        where = (ep == e).nonzero().flatten()
+        starts[where], ends[where] = int(where[0]), int(where[-1]) + 1
+    for lo in range(0, n, batch_size):
+        t = torch.arange(lo, min(lo + batch_size, n))
+        batch: dict[str, Any] = {}
+        for key, deltas in delta_indices.items():
+            want = t[:, None] + torch.tensor(deltas)[None]  # (B, D)
+            s, e = starts[t][:, None], ends[t][:, None]
+            idx = torch.maximum(s, torch.minimum(e - 1, want))
+            batch[key] = torch.stack([torch.stack([columns[key][j] for j in row]) for row in idx.tolist()])
+            batch[f"{key}_is_pad"] = (want < s) | (want >= e)
+        for key in ("action", "next.reward"):  # lerobot squeezes these to (B, D) for 1-element features
+            if key in batch and batch[key].dim() == 3 and batch[key].shape[-1] == 1:
+                batch[key] = batch[key][..., 0]
+        yield batch
+
+
 @torch.no_grad()
 def head_accuracies(
     checkpoint: Path, repo_id: str, root: Path, episodes: list[int], batch_size: int = 64
@@ -40,14 +84,23 @@ def head_accuracies(
     """Accuracy of each head, of the heads' mean and of the configured `inference_head` on `episodes`."""
     policy = SwinPlusPolicy.from_pretrained(checkpoint).eval()
     pre, _ = make_pre_post_processors(policy.config, pretrained_path=str(checkpoint))
+    # The same contexts as lerobot-train's delta timestamps (the `dt` backbone needs them).
+    meta = LeRobotDatasetMetadata(repo_id, root=root)
+    delta = resolve_delta_timestamps(policy.config, meta)
     dataset = LeRobotDataset(repo_id, root=root, episodes=episodes)
-    loader = torch.utils.data.DataLoader(dataset, batch_size=batch_size, shuffle=False, num_workers=0)
+    if delta:
+        fps = meta.fps
+        delta_indices = {k: [round(d * fps) for d in v] for k, v in delta.items()}
+        loader = episode_context_batches(dataset, delta_indices, batch_size)
+    else:
+        loader = torch.utils.data.DataLoader(dataset, batch_size=batch_size, shuffle=False, num_workers=0)
     n_heads = policy.config.num_block_outputs
     correct = torch.zeros(n_heads + 2)
     total = 0
     for batch in tqdm(loader, desc="held-out accuracy", unit="batch", leave=False):
-        target = batch["action"].reshape(-1)
-        logits = policy.head_logits(pre({"observation.image": batch["observation.image"]}))
+        batch = pre(batch)
+        target = policy.targets(batch).cpu()
+        logits = policy.head_logits(batch)
         preds = [lg.argmax(-1) for lg in logits]
         preds.append(combine_heads(logits, "mean").argmax(-1))
         preds.append(combine_heads(logits, policy.config.inference_head).argmax(-1))

@@ -187,3 +187,27 @@ def test_fused_attention_matches_explicit() -> None:
     explicit = model(x)
     for f, e in zip(fused, explicit, strict=True):
         assert torch.allclose(f, e, atol=1e-5)
+
+
+def test_eval_bias_cache_follows_the_parameters() -> None:
+    """The cached bias + mask (no-grad path) equals the computed one, and a changed bias table
+    (load_state_dict, an optimiser step) is picked up at the next call."""
+    from lerobot_swinplus.backbone_swinplus import SwinPlusBlock
+
+    torch.manual_seed(0)
+    block = SwinPlusBlock(32, 4, (14, 18), 3, 2, "shift").eval()
+    x = torch.randn(2, 14, 18, 32)
+    with torch.no_grad():
+        first = block(x)
+        assert block.attn._bias_cache is not None
+        torch.testing.assert_close(block(x), first, rtol=0, atol=0)
+        state = {k: v.clone() for k, v in block.state_dict().items()}
+        state["attn.relative_position_bias_table"] += 1.0
+        block.load_state_dict(state)
+        changed = block(x)
+    fresh = SwinPlusBlock(32, 4, (14, 18), 3, 2, "shift").eval()
+    fresh.load_state_dict(state)
+    with torch.enable_grad():  # the uncached path
+        reference = fresh(x)
+    torch.testing.assert_close(changed, reference.detach(), rtol=1e-6, atol=1e-6)
+    assert not torch.allclose(changed, first)

@@ -142,3 +142,14 @@ def test_save_load_round_trip(mspacman_dataset: Path, tmp_path: Path) -> None:
     for name, p in policy.state_dict().items():
         assert torch.equal(p, reloaded.state_dict()[name]), name
     assert reloaded.config.action_names == ACTIONS
+
+
+def test_cpu_resize_matches_torch_interpolate() -> None:
+    """The OpenCV resize used on the CPU samples the same points as `F.interpolate`."""
+    from lerobot_swinplus.processor_swinplus import resize_bilinear
+
+    x = torch.rand(5, 3, 210, 160) - 0.5
+    ours = resize_bilinear(x, (252, 234))
+    reference = F.interpolate(x, size=(252, 234), mode="bilinear", align_corners=False)
+    assert ours.shape == reference.shape and ours.is_contiguous()
+    torch.testing.assert_close(ours, reference, rtol=0, atol=1e-4)

@@ -1,6 +1,6 @@
 """Benchmark agc-to-lerobot against the plain `add_frame` loop on generated AGC data (not a test).
 
-    HF_HUB_OFFLINE=1 .venv/bin/python benchmarks/bench_convert.py --frames 4000 --episodes 4
+    HF_HUB_OFFLINE=1 .venv/bin/python bench/bench_convert.py --frames 4000 --episodes 4
 
 Builds an AGC v2 root of real ALE Ms. Pac-Man frames (tests/agc_fixtures.py), then converts it:
 1. the plain loop: one process, `cv2.imread` + `LeRobotDataset.add_frame` per frame with default

@@ -1,0 +1,491 @@
+"""Table 4 of the paper on our data: every backbone, the same split, budget, seeds and game protocol.
+
+    swinplus-table4 --dataset.root runs/main/dataset --output runs/table4 --docs docs
+
+For each backbone (`swinplus`, `swin`, `vit`, `dt`) and each training seed it runs
+`lerobot-train --policy.type=swinplus --policy.backbone=B --seed=S` on the same dataset and
+held-out split, measures the held-out accuracy of the selected head(s)
+(`python -m lerobot_swinplus.validation`), plays `lerobot-eval --env.type=atari` on the same game
+seeds, and writes a model card with those figures into the checkpoint (a hub-format folder).
+A random agent (and the expert, unless a main-job report on the same seeds is given) is played
+on the same game seeds as the reference rows. `--jobs` runs (backbone, seed) pairs side by side,
+one CPU thread each.
+
+Output: `<output>/results.md` (and, with `--docs DIR`, `DIR/results.md` plus its plots in
+`DIR/results/`), `<output>/results.json`, the runs under `<output>/<backbone>/seed<S>/`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import os
+import platform
+import shutil
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from .pipeline import (
+    EVAL_SPLIT,
+    REPO_ID,
+    baseline_scores,
+    bin_path,
+    parse_train_log,
+    plot_scores,
+    run,
+    score_stats,
+)
+
+logger = logging.getLogger("swinplus-table4")
+
+BACKBONES = ("swinplus", "swin", "vit", "dt")
+LABELS = {
+    "swinplus": "Preprocessor + Swin Transformer+ + Action model (proposed)",
+    "swin": "Preprocessor + Swin Transformer + Action model",
+    "vit": "Preprocessor + Vision Transformer + Action model",
+    "dt": "Preprocessor + Decision Transformer + Action model",
+}
+# Table 4 of the paper: accuracy (%), best evaluation score, average evaluation score.
+PAPER = {
+    "swinplus": (86.4, 1700, 286),
+    "swin": (98.0, 780, 60),
+    "vit": (95.1, 500, 227),
+    "dt": (23.6, 680, 251),
+}
+
+
+def train_one(args: argparse.Namespace, backbone: str, seed: int, steps: int, game_seeds: list[int]) -> dict:
+    """Train, measure held-out accuracy, play the game, write the model card: one Table 4 cell."""
+    run_dir = args.output / backbone / f"seed{seed}"
+    logs = run_dir / "logs"
+    logs.mkdir(parents=True, exist_ok=True)
+    log_freq = max(1, steps // 40)
+    t0 = time.perf_counter()
+    text = run(
+        [
+            bin_path("lerobot-train"),
+            "--policy.type=swinplus",
+            f"--policy.backbone={backbone}",
+            f"--dataset.repo_id={args.repo_id}",
+            f"--dataset.root={args.dataset_root}",
+            f"--dataset.eval_split={EVAL_SPLIT}",
+            "--policy.device=cpu",
+            f"--output_dir={run_dir / 'train'}",
+            f"--steps={steps}",
+            f"--batch_size={args.batch_size}",
+            "--num_workers=1",
+            f"--log_freq={log_freq}",
+            f"--save_freq={steps}",
+            f"--seed={seed}",
+        ],
+        logs / "train.log",
+        threads=1,
+    )
+    train_s = time.perf_counter() - t0
+    ckpt = run_dir / "train" / "checkpoints" / "last" / "pretrained_model"
+    heldout_file = run_dir / "heldout.json"
+    run(
+        [
+            sys.executable,
+            "-m",
+            "lerobot_swinplus.validation",
+            str(ckpt),
+            "--dataset.root",
+            str(args.dataset_root),
+        ]
+        + ["--dataset.repo_id", args.repo_id, "--eval-split", str(EVAL_SPLIT), "--output", str(heldout_file)],
+        logs / "heldout.log",
+        threads=1,
+    )
+    heldout = json.loads(heldout_file.read_text())
+    eval_dir = run_dir / "eval"
+    env_args = [f"--env.max_episode_steps={args.max_episode_steps}"] if args.max_episode_steps else []
+    run(
+        [
+            bin_path("lerobot-eval"),
+            f"--policy.path={ckpt}",
+            "--env.type=atari",
+            "--env.task=MsPacman-v5",
+            f"--eval.n_episodes={len(game_seeds)}",
+            "--eval.batch_size=1",
+            "--policy.device=cpu",
+            f"--output_dir={eval_dir}",
+            f"--seed={game_seeds[0]}",
+            *env_args,
+        ],
+        logs / "eval.log",
+        threads=1,
+    )
+    info = json.loads((eval_dir / "eval_info.json").read_text())
+    scores = [float(r) for r in info["per_task"][0]["metrics"]["sum_rewards"]]
+
+    from .model_card import write_model_card
+
+    stats = score_stats(scores)
+    write_model_card(
+        ckpt,
+        args.repo_id,
+        {
+            "mean_score": stats["mean"],
+            "best_score": stats["max"],
+            "score_std": round(stats["std"], 1),
+            "episodes": len(scores),
+            "heldout_accuracy": round(heldout["selected"], 4),
+            "steps": steps,
+            "seed": seed,
+            "protocol": f"lerobot-eval --env.type=atari, sticky 0.25, seeds {game_seeds[0]}..{game_seeds[-1]}",
+        },
+    )
+    logger.info(
+        "%s seed %d: held-out %.3f, mean score %.1f", backbone, seed, heldout["selected"], stats["mean"]
+    )
+    return {
+        "backbone": backbone,
+        "seed": seed,
+        "checkpoint": str(ckpt.relative_to(args.output)),
+        "heldout": heldout["selected"],
+        "heldout_heads": heldout["heads"],
+        "scores": scores,
+        "curves": parse_train_log(text, log_freq),
+        "train_s": train_s,
+        "total_s": time.perf_counter() - t0,
+    }
+
+
+def repeat_fraction(root: Path, episodes: list[int]) -> float:
+    """How often the expert's action equals its previous one inside `episodes` (a copy-the-last-
+    action predictor's accuracy, which bounds what a context of past actions gives for free)."""
+    import pandas as pd
+
+    files = sorted((root / "data").rglob("*.parquet"))
+    df = pd.concat([pd.read_parquet(f, columns=["action", "episode_index"]) for f in files])
+    df = df[df["episode_index"].isin(episodes)]
+    a = np.array([np.ravel(x)[0] for x in df["action"]])
+    e = df["episode_index"].to_numpy()
+    same_ep = e[1:] == e[:-1]
+    return float(((a[1:] == a[:-1]) & same_ep).sum() / max(same_ep.sum(), 1))
+
+
+def plot_learning_curves(cells: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax_l, ax_a) = plt.subplots(1, 2, figsize=(12, 4.5))
+    for i, backbone in enumerate(BACKBONES):
+        for cell in (c for c in cells if c["backbone"] == backbone):
+            steps = [r["step"] for r in cell["curves"]]
+            label = backbone if cell["seed"] == min(c["seed"] for c in cells) else None
+            ax_l.plot(steps, [r["loss"] for r in cell["curves"]], color=f"C{i}", lw=1, label=label)
+            ax_a.plot(steps, [r["acc"] for r in cell["curves"]], color=f"C{i}", lw=1, label=label)
+    ax_l.set(xlabel="step", ylabel="Eq. 6 loss", title="training loss (one line per seed)")
+    ax_a.set(xlabel="step", ylabel="accuracy", title="training accuracy, selected head(s)", ylim=(0, 1))
+    for ax in (ax_l, ax_a):
+        ax.grid(alpha=0.3)
+        ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def summarise(cells: list[dict], backbone: str) -> dict:
+    mine = [c for c in cells if c["backbone"] == backbone]
+    seed_means = [float(np.mean(c["scores"])) for c in mine]
+    acc = [c["heldout"] for c in mine]
+    all_scores = [s for c in mine for s in c["scores"]]
+    return {
+        "acc_mean": float(np.mean(acc)),
+        "acc_std": float(np.std(acc)),
+        "best": float(max(all_scores)),
+        "avg_mean": float(np.mean(seed_means)),
+        "avg_std": float(np.std(seed_means)),
+        "seed_means": seed_means,
+        "episodes": len(all_scores),
+    }
+
+
+def comparisons(summary: dict[str, dict]) -> list[str]:
+    """The paper's claims about Table 4, each checked against our figures."""
+    s = summary
+    out = []
+
+    def claim(text: str, ok: bool) -> None:
+        out.append(f"- {text}: **{'agrees' if ok else 'does not agree'}** here.")
+
+    claim(
+        "Swin+ has lower accuracy than Swin and ViT (paper: 86.4 % vs 98.0 % and 95.1 %)",
+        s["swinplus"]["acc_mean"] < min(s["swin"]["acc_mean"], s["vit"]["acc_mean"]),
+    )
+    claim(
+        "DT has by far the lowest accuracy (paper: 23.6 %)",
+        s["dt"]["acc_mean"] < min(s[b]["acc_mean"] for b in ("swinplus", "swin", "vit")),
+    )
+    claim(
+        "Swin+ has the highest average score (paper: 286 vs 60, 227, 251)",
+        s["swinplus"]["avg_mean"] > max(s[b]["avg_mean"] for b in ("swin", "vit", "dt")),
+    )
+    claim(
+        "Swin+ has the highest best score (paper: 1700 vs 780, 500, 680)",
+        s["swinplus"]["best"] > max(s[b]["best"] for b in ("swin", "vit", "dt")),
+    )
+    claim(
+        "Swin+ scores more on average than Swin (paper: 286 vs 60, the augmentation's effect)",
+        s["swinplus"]["avg_mean"] > s["swin"]["avg_mean"],
+    )
+    return out
+
+
+def write_results(path: Path, plots: str, info: dict) -> None:
+    s = info["summary"]
+    ref = info["reference"]
+    lines = [
+        "# Table 4 on our data: Swin+ against Swin, ViT and Decision Transformer",
+        "",
+        "Produced by the committed script:",
+        "",
+        f"    {info['command']}",
+        "",
+        f"Machine: {info['machine']}. Wall time {info['wall_s'] / 60:.0f} min.",
+        "",
+        f"- Data: {info['dataset']} ({info['frames']} frames, {info['episodes']} episodes); lerobot-train's "
+        f"`--dataset.eval_split={EVAL_SPLIT}` holds out episode(s) {info['heldout_episodes']}, "
+        "on which accuracy is measured.",
+        f"- Budget, the same for every backbone: {info['steps']} steps x batch {info['batch_size']} "
+        f"(~{info['epochs']:.1f} epochs of the training frames), training seeds {info['seeds']}.",
+        f"- Game: {info['protocol']}; {info['episodes_per_ckpt']} episodes per checkpoint, so "
+        f"{info['episodes_per_ckpt'] * len(info['seeds'])} per backbone.",
+        "- Accuracy: the held-out accuracy of the head(s) `select_action` uses (`inference_head=mean`), "
+        "mean ± std over training seeds. Best score: the best episode over all seeds. Average score: "
+        "mean ± std over training seeds of each seed's mean score.",
+        "",
+        "| Model | Accuracy (ours) | Best score (ours) | Avg. score (ours) | Accuracy (paper) | "
+        "Best (paper) | Avg. (paper) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for b in BACKBONES:
+        p = PAPER[b]
+        lines.append(
+            f"| {LABELS[b]} | {100 * s[b]['acc_mean']:.1f} ± {100 * s[b]['acc_std']:.1f} % | "
+            f"{s[b]['best']:.0f} | {s[b]['avg_mean']:.1f} ± {s[b]['avg_std']:.1f} | {p[0]} % | {p[1]} | {p[2]} |"
+        )
+    for name in ("random", "expert"):
+        r = ref[name]
+        lines.append(
+            f"| {name} agent (reference, {r['n']} episodes) | - | {r['max']:.0f} | {r['mean']:.1f} ± {r['std']:.1f}"
+            " (over episodes) | - | - | - |"
+        )
+    lines += [
+        "",
+        "Per training seed (held-out accuracy / mean score):",
+        "",
+    ]
+    for b in BACKBONES:
+        cells = [c for c in info["cells"] if c["backbone"] == b]
+        per = ", ".join(f"seed {c['seed']}: {c['heldout']:.3f} / {np.mean(c['scores']):.1f}" for c in cells)
+        lines.append(f"- {b}: {per}")
+    distinct = sorted({x for c in info["cells"] for x in c["scores"]})
+    lines += [
+        "",
+        "## The paper's claims, checked",
+        "",
+        *comparisons(s),
+    ]
+    dt, rest = s["dt"]["acc_mean"], max(s[b]["acc_mean"] for b in ("swinplus", "swin", "vit"))
+    if "heldout_repeat_fraction" in info and dt > rest:
+        lines += [
+            "",
+            f"`dt` has the highest held-out accuracy here, against the paper's lowest. Its accuracy is "
+            "measured as it is trained, with the expert's previous actions in the context. The expert "
+            f"repeats its previous action in {100 * info['heldout_repeat_fraction']:.1f} % of the held-out "
+            "steps, and `dt` reaches about that: it learned to copy the last action (the copycat problem "
+            "of behaviour cloning with action history). In the game its context holds its own actions, "
+            "so the copying does not help.",
+        ]
+    if len(distinct) == 1:
+        lines += [
+            "",
+            f"Every checkpoint of every backbone scored exactly {distinct[0]:.0f} in every episode, so at this "
+            "budget the game score does not separate the backbones at all: the score claims above fail "
+            "by ties, not by another backbone winning. The accuracy rows are the only comparison this "
+            "run supports. docs/main_job.md describes the failure mode (the policy holds one direction "
+            "into a wall until the ghosts take every life) and what longer training does to it.",
+        ]
+    lines += [
+        "",
+        "## Plots",
+        "",
+        f"![learning curves]({plots}/curves.png)",
+        "",
+        f"![score distributions]({plots}/scores.png)",
+        "",
+        "## Checkpoints",
+        "",
+        "Each cell's checkpoint is a hub-format folder (`config.json`, `model.safetensors`, processor "
+        "JSON + safetensors, `README.md` model card with the figures above) under the run folder:",
+        "",
+    ]
+    lines += [f"- `{c['checkpoint']}`" for c in info["cells"]]
+    lines.append("")
+    path.write_text("\n".join(lines))
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--dataset.root", dest="dataset_root", type=Path, default=Path("runs/main/dataset"))
+    parser.add_argument("--dataset.repo_id", dest="repo_id", default=REPO_ID)
+    parser.add_argument(
+        "--agc-root", type=Path, help="convert this AGC release (agc-to-lerobot) and use it as the dataset"
+    )
+    parser.add_argument("--output", type=Path, default=Path("runs/table4"))
+    parser.add_argument("--backbones", default=",".join(BACKBONES), help="comma-separated subset")
+    parser.add_argument("--seeds", default="1,2,3", help="training seeds, comma-separated (>= 3 for Table 4)")
+    parser.add_argument("--epochs", type=float, default=1.0, help="training epochs per run")
+    parser.add_argument("--steps", type=int, help="training steps per run (overrides --epochs)")
+    parser.add_argument("--batch-size", type=int, default=16)
+    parser.add_argument("--eval-episodes", type=int, default=30, help="game episodes per checkpoint")
+    parser.add_argument("--seed", type=int, default=1000, help="first game seed (lerobot-eval's --seed)")
+    parser.add_argument("--max-episode-steps", type=int, help="cap on env steps per episode")
+    parser.add_argument(
+        "--reference-report",
+        type=Path,
+        help="a swinplus-pipeline report.json played on the same seeds: take the expert's scores from it",
+    )
+    parser.add_argument("--jobs", type=int, default=2, help="(backbone, seed) runs side by side")
+    parser.add_argument("--docs", type=Path, help="also write DIR/results.md and DIR/results/*.png")
+    parser.add_argument("--overwrite", action="store_true")
+    parser.add_argument(
+        "--render-only", action="store_true", help="redo plots and results.md from <output>/results.json"
+    )
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s", datefmt="%H:%M:%S", force=True)
+
+    backbones = [b for b in args.backbones.split(",") if b]
+    unknown = set(backbones) - set(BACKBONES)
+    if unknown:
+        raise SystemExit(f"error: unknown backbone(s) {sorted(unknown)}; choose from {BACKBONES}")
+    seeds = [int(s) for s in args.seeds.split(",")]
+    args.output = args.output.resolve()
+    if args.render_only:
+        info = json.loads((args.output / "results.json").read_text())
+        if "heldout_repeat_fraction" not in info and (args.dataset_root / "data").is_dir():
+            info["heldout_repeat_fraction"] = repeat_fraction(args.dataset_root, info["heldout_episodes"])
+        render(info, args.output, args.docs)
+        return
+    if args.output.exists() and any(args.output.iterdir()):
+        if not args.overwrite:
+            raise SystemExit(f"error: {args.output} is not empty (pass --overwrite to replace it)")
+        shutil.rmtree(args.output)
+    args.output.mkdir(parents=True, exist_ok=True)
+    t_start = time.perf_counter()
+
+    if args.agc_root:
+        args.dataset_root = args.output / "dataset"
+        run(
+            [
+                bin_path("agc-to-lerobot"),
+                str(args.agc_root),
+                "--game",
+                "mspacman",
+                "--output",
+                str(args.dataset_root),
+            ]
+            + ["--repo-id", args.repo_id],
+            args.output / "convert.log",
+        )
+    args.dataset_root = args.dataset_root.resolve()
+    if not (args.dataset_root / "meta" / "info.json").is_file():
+        raise SystemExit(
+            f"error: {args.dataset_root} is not a LeRobot dataset (run swinplus-pipeline first, or pass "
+            "--dataset.root / --agc-root)"
+        )
+    from lerobot.datasets import LeRobotDatasetMetadata
+
+    from .validation import heldout_episodes
+
+    meta = LeRobotDatasetMetadata(args.repo_id, root=args.dataset_root)
+    held = heldout_episodes(meta, EVAL_SPLIT)
+    lengths = list(meta.episodes["length"])
+    train_frames = sum(n for e, n in enumerate(lengths) if e not in held)
+    steps = args.steps or max(1, math.ceil(args.epochs * train_frames / args.batch_size))
+    game_seeds = [args.seed + i for i in range(args.eval_episodes)]
+
+    jobs = [(b, s) for s in seeds for b in backbones]
+    with ThreadPoolExecutor(max_workers=args.jobs) as pool:
+        futures = [pool.submit(train_one, args, b, s, steps, game_seeds) for b, s in jobs]
+        # The reference agents play on this thread meanwhile (they are light next to training).
+        random_scores = baseline_scores("random", game_seeds, _env_kwargs(args))
+        expert_scores = _reference_expert(args.reference_report, game_seeds)
+        if expert_scores is None:
+            expert_scores = baseline_scores("expert", game_seeds, _env_kwargs(args))
+        cells = [f.result() for f in futures]
+
+    info = {
+        "command": " ".join(["swinplus-table4", *(argv if argv is not None else sys.argv[1:])]),
+        "machine": f"{platform.machine()}, {os.cpu_count()} CPU cores, Python {platform.python_version()}",
+        "dataset": f"`{args.repo_id}` at {args.dataset_root.name}/",
+        "frames": meta.total_frames,
+        "episodes": meta.total_episodes,
+        "heldout_episodes": held,
+        "steps": steps,
+        "batch_size": args.batch_size,
+        "epochs": steps * args.batch_size / train_frames,
+        "seeds": seeds,
+        "episodes_per_ckpt": len(game_seeds),
+        "protocol": "ALE MsPacman-v5 through `lerobot-eval --env.type=atari` (frameskip 4, sticky actions "
+        f"0.25, to game over), game seeds {game_seeds[0]}..{game_seeds[-1]} for every checkpoint and agent",
+        "reference": {"random": score_stats(random_scores), "expert": score_stats(expert_scores)},
+        "reference_scores": {"random": random_scores, "expert": expert_scores},
+        "cells": cells,
+        "wall_s": time.perf_counter() - t_start,
+    }
+    info["heldout_repeat_fraction"] = repeat_fraction(args.dataset_root, held)
+    (args.output / "results.json").write_text(json.dumps(info, indent=1))
+    render(info, args.output, args.docs)
+    logger.info("done in %.1f min: %s", info["wall_s"] / 60, args.output / "results.json")
+
+
+def render(info: dict, output: Path, docs: Path | None) -> None:
+    """Plots and results.md from a results.json's content (`--render-only` re-runs just this)."""
+    cells = info["cells"]
+    backbones = [b for b in BACKBONES if any(c["backbone"] == b for c in cells)]
+    plots_dir = output / "plots"
+    plots_dir.mkdir(exist_ok=True)
+    plot_learning_curves(cells, plots_dir / "curves.png")
+    by_agent = {b: [s for c in cells if c["backbone"] == b for s in c["scores"]] for b in backbones}
+    plot_scores({**by_agent, **info["reference_scores"]}, plots_dir / "scores.png")
+    if set(backbones) != set(BACKBONES):
+        logger.info("not every backbone ran: no results.md (the plots are in %s)", plots_dir)
+        return
+    info["summary"] = {b: summarise(cells, b) for b in BACKBONES}
+    write_results(output / "results.md", "plots", info)
+    if docs:
+        shutil.copytree(plots_dir, docs / "results", dirs_exist_ok=True)
+        write_results(docs / "results.md", "results", info)
+
+
+def _env_kwargs(args: argparse.Namespace) -> dict:
+    return {"max_episode_steps": args.max_episode_steps} if args.max_episode_steps else {}
+
+
+def _reference_expert(report: Path | None, seeds: list[int]) -> list[float] | None:
+    """The expert's scores on `seeds` from a main-job report played with the same protocol."""
+    if report is None:
+        return None
+    per = json.loads(report.read_text())["per_episode"]
+    by_seed = dict(zip(per["seeds"], per["expert"], strict=False))
+    if not all(s in by_seed for s in seeds):
+        raise SystemExit(f"error: {report} has no expert scores for all of seeds {seeds[0]}..{seeds[-1]}")
+    return [float(by_seed[s]) for s in seeds]
+
+
+if __name__ == "__main__":
+    main()

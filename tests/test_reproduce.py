@@ -1,0 +1,91 @@
+"""`swinplus-table4`: the Table 4 summary, the claim checks and the reference rows (no training)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from lerobot_swinplus import reproduce
+
+
+def cell(backbone: str, seed: int, acc: float, scores: list[float]) -> dict:
+    return {
+        "backbone": backbone,
+        "seed": seed,
+        "heldout": acc,
+        "scores": scores,
+        "checkpoint": "c",
+        "curves": [],
+    }
+
+
+def test_summary_is_over_seeds() -> None:
+    cells = [cell("vit", 1, 0.5, [100, 300]), cell("vit", 2, 0.7, [50, 50])]
+    s = reproduce.summarise(cells, "vit")
+    assert s["acc_mean"] == pytest.approx(0.6) and s["acc_std"] == pytest.approx(0.1)
+    assert s["best"] == 300 and s["seed_means"] == [200, 50]
+    assert s["avg_mean"] == pytest.approx(125) and s["avg_std"] == pytest.approx(75) and s["episodes"] == 4
+
+
+def test_claims_follow_the_figures() -> None:
+    paper_like = {
+        "swinplus": {"acc_mean": 0.86, "avg_mean": 286, "best": 1700},
+        "swin": {"acc_mean": 0.98, "avg_mean": 60, "best": 780},
+        "vit": {"acc_mean": 0.95, "avg_mean": 227, "best": 500},
+        "dt": {"acc_mean": 0.24, "avg_mean": 251, "best": 680},
+    }
+    assert all("**agrees**" in line for line in reproduce.comparisons(paper_like))
+    paper_like["swin"]["avg_mean"] = 300
+    lines = reproduce.comparisons(paper_like)
+    assert sum("does not agree" in line for line in lines) == 2  # highest average, and above Swin
+
+
+def test_expert_reference_taken_from_a_main_job_report(tmp_path: Path) -> None:
+    report = tmp_path / "report.json"
+    report.write_text(json.dumps({"per_episode": {"seeds": [1000, 1001, 1002], "expert": [5.0, 6.0, 7.0]}}))
+    assert reproduce._reference_expert(report, [1001, 1002]) == [6.0, 7.0]
+    with pytest.raises(SystemExit, match="no expert scores"):
+        reproduce._reference_expert(report, [1002, 1003])
+
+
+def test_results_page_has_the_table4_layout(tmp_path: Path) -> None:
+    cells = [cell(b, s, 0.4, [60.0, 60.0]) for b in reproduce.BACKBONES for s in (1, 2, 3)]
+    info = {
+        "command": "swinplus-table4",
+        "machine": "m",
+        "wall_s": 60,
+        "dataset": "d",
+        "frames": 10,
+        "episodes": 4,
+        "heldout_episodes": [3],
+        "steps": 5,
+        "batch_size": 16,
+        "epochs": 1.0,
+        "seeds": [1, 2, 3],
+        "protocol": "p",
+        "episodes_per_ckpt": 2,
+        "cells": cells,
+        "reference": {n: {"n": 2, "max": 9, "mean": 5, "std": 1} for n in ("random", "expert")},
+        "reference_scores": {"random": [4.0, 6.0], "expert": [4.0, 6.0]},
+    }
+    reproduce.render(info, tmp_path, None)
+    text = (tmp_path / "results.md").read_text()
+    for b in reproduce.BACKBONES:
+        assert reproduce.LABELS[b] in text
+    assert "| 86.4 % | 1700 | 286 |" in text  # the paper's row beside ours
+    assert "random agent (reference" in text and "expert agent (reference" in text
+    assert "scored exactly 60 in every episode" in text  # ties are called ties
+    assert (tmp_path / "plots" / "curves.png").is_file() and (tmp_path / "plots" / "scores.png").is_file()
+
+
+def test_repeat_fraction_counts_within_episodes(mspacman_dataset: Path) -> None:
+    from lerobot.datasets import LeRobotDataset
+
+    ds = LeRobotDataset("local/mspacman", root=mspacman_dataset)
+    a = [int(ds.hf_dataset[i]["action"]) for i in range(len(ds))]
+    e = [int(ds.hf_dataset[i]["episode_index"]) for i in range(len(ds))]
+    pairs = [(a[i], a[i - 1]) for i in range(1, len(a)) if e[i] == e[i - 1] and e[i] in (0, 1)]
+    expected = sum(x == y for x, y in pairs) / len(pairs)
+    assert reproduce.repeat_fraction(mspacman_dataset, [0, 1]) == pytest.approx(expected)
