@@ -258,7 +258,9 @@ def write_results(path: Path, plots: str, info: dict) -> None:
         f"`--dataset.eval_split={EVAL_SPLIT}` holds out episode(s) {info['heldout_episodes']}, "
         "on which accuracy is measured.",
         f"- Budget, the same for every backbone: {info['steps']} steps x batch {info['batch_size']} "
-        f"(~{info['epochs']:.1f} epochs of the training frames), training seeds {info['seeds']}.",
+        f"(~{info['epochs']:.1f} epochs of the training frames), training seeds {info['seeds']}. The paper "
+        "trains 100 epochs; on this CPU that is about 6.7 h per run (docs/performance.md), so this table "
+        "compares the backbones early in training, not converged.",
         f"- Game: {info['protocol']}; {info['episodes_per_ckpt']} episodes per checkpoint, so "
         f"{info['episodes_per_ckpt'] * len(info['seeds'])} per backbone.",
         "- Accuracy: the held-out accuracy of the head(s) `select_action` uses (`inference_head=mean`), "
