@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import gymnasium as gym
@@ -69,3 +72,18 @@ def make_mspacman_dataset(
         ds.save_episode()
     ds.finalize()
     return ds
+
+
+def run_cli(args: list[str], cwd: Path) -> str:
+    """Run one of this environment's console scripts offline; fail with its output tail. Returns
+    stdout + stderr."""
+    proc = subprocess.run(
+        [str(Path(sys.executable).parent / args[0]), *args[1:]],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=600,
+        env={**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled"},
+    )
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    return proc.stdout + proc.stderr

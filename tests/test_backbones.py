@@ -3,20 +3,18 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 import torch
 from lerobot.configs import FeatureType, PolicyFeature
+from lerobot_fixtures import run_cli
 
 from lerobot_swinplus import SwinPlusConfig, SwinPlusPolicy
 from lerobot_swinplus.backbone_swinplus import SwinPlusBackbone
 
 ACTIONS = ["UP", "RIGHT", "LEFT", "DOWN"]
 BACKBONES = ["swinplus", "swin", "vit", "dt"]
-BIN = Path(sys.executable).parent
 
 
 def make_config(backbone: str, **kwargs) -> SwinPlusConfig:
@@ -210,19 +208,6 @@ def test_save_load_round_trip(backbone: str, tmp_path: Path) -> None:
             reloaded.select_action({"observation.image": f}),
         )
         assert torch.equal(a, b)
-
-
-def run_cli(args: list[str], cwd: Path) -> str:
-    proc = subprocess.run(
-        [str(BIN / args[0]), *args[1:]],
-        capture_output=True,
-        text=True,
-        cwd=cwd,
-        timeout=600,
-        env={**__import__("os").environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled"},
-    )
-    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-    return proc.stdout + proc.stderr
 
 
 @pytest.mark.slow
