@@ -18,25 +18,18 @@ import time
 
 import numpy as np
 import torch
-from lerobot.configs import FeatureType, PolicyFeature
+from bench_train import policy as make_policy
 from lerobot.envs.utils import preprocess_observation
 
-from lerobot_swinplus import SwinPlusConfig, SwinPlusPolicy, make_swinplus_pre_post_processors
+from lerobot_swinplus import make_swinplus_pre_post_processors
 
 BACKBONES = ("swinplus", "swin", "vit", "dt")
 
 
 def parts(backbone: str):
     """The stages of one call, to time them apart: env obs -> tensors, preprocessor, policy, post."""
-    cfg = SwinPlusConfig(
-        device="cpu",
-        backbone=backbone,
-        action_names=["UP", "RIGHT", "LEFT", "DOWN"],
-        input_features={"observation.image": PolicyFeature(FeatureType.VISUAL, (3, 210, 160))},
-        output_features={"action": PolicyFeature(FeatureType.ACTION, (1,))},
-    )
-    policy = SwinPlusPolicy(cfg).eval()
-    pre, post = make_swinplus_pre_post_processors(cfg)
+    policy = make_policy(backbone).eval()
+    pre, post = make_swinplus_pre_post_processors(policy.config)
     step = pre.steps[-1]
     step.background, step.mean, step.std = torch.rand(3, 210, 160), torch.zeros(3), torch.ones(3)
     policy.reset()

@@ -212,11 +212,15 @@ class SwinPlusPolicy(PreTrainedPolicy):
         returns = self.target_return.expand(b, k)
         return torch.stack(frames, 1), returns, torch.stack(actions, 1), pad
 
+    def model_inputs(self, batch: dict[str, Tensor]) -> tuple[Tensor, ...]:
+        """The backbone's inputs from a training batch: the image, or dt's context tuple."""
+        if self.config.backbone == "dt":
+            return self.dt_training_inputs(batch)
+        return (batch[self.config.image_key],)
+
     def head_logits(self, batch: dict[str, Tensor]) -> list[Tensor]:
         """Logits of every head, `num_block_outputs` tensors of shape `(B, K)` (training batches)."""
-        if self.config.backbone == "dt":
-            return self.model(*self.dt_training_inputs(batch))
-        return self.model(batch[self.config.image_key])
+        return self.model(*self.model_inputs(batch))
 
     def targets(self, batch: dict[str, Tensor]) -> Tensor:
         """`(B,)` int64 class labels: the action arrives as `(B, 1)` or `(1, B)`; for `dt` as
@@ -227,14 +231,14 @@ class SwinPlusPolicy(PreTrainedPolicy):
         return action.reshape(-1).long()
 
     def forward(self, batch: dict[str, Tensor], reduction: str = "mean") -> tuple[Tensor, dict[str, float]]:
-        logits = self.head_logits(batch)
+        inputs = self.model_inputs(batch)
+        logits = self.model(*inputs)
         target = self.targets(batch)
         if target.numel() != logits[0].shape[0]:
             raise ValueError(f"expected one action per sample, got action shape {tuple(batch[ACTION].shape)}")
         if self.config.backbone == "dt" and self.training:
-            with torch.no_grad():
-                returns = self.dt_training_inputs(batch)[1][:, -1]
-                self.target_return.copy_(torch.maximum(self.target_return, returns.max()))
+            # inputs[1] holds the returns-to-go (B, K); the current step's is the last.
+            self.target_return.copy_(torch.maximum(self.target_return, inputs[1][:, -1].detach().max()))
         per_head = torch.stack([F.cross_entropy(lg, target, reduction="none") for lg in logits])  # (heads, B)
         per_sample = (self.head_weights[:, None] * per_head).sum(0)  # (B,)
         info: dict[str, float] = {}

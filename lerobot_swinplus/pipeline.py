@@ -92,6 +92,62 @@ def run(cmd: list[str], log_file: Path, threads: int | None = None) -> str:
     return finish(start(cmd, log_file, threads), log_file)
 
 
+def train_command(
+    dataset: Path,
+    repo_id: str,
+    out: Path,
+    steps: int,
+    batch_size: int,
+    seed: int,
+    log_freq: int,
+    *policy_args: str,
+) -> list[str]:
+    """`lerobot-train --policy.type=swinplus` with the project's split (`EVAL_SPLIT` of episodes
+    held out), one loader worker and one checkpoint at the end."""
+    return [
+        bin_path("lerobot-train"),
+        "--policy.type=swinplus",
+        *policy_args,
+        f"--dataset.repo_id={repo_id}",
+        f"--dataset.root={dataset}",
+        f"--dataset.eval_split={EVAL_SPLIT}",
+        "--policy.device=cpu",
+        f"--output_dir={out}",
+        f"--steps={steps}",
+        f"--batch_size={batch_size}",
+        "--num_workers=1",
+        f"--log_freq={log_freq}",
+        f"--save_freq={steps}",
+        f"--seed={seed}",
+    ]
+
+
+def eval_command(
+    ckpt: Path, eval_dir: Path, episodes: int, seed: int, max_episode_steps: int | None = None
+) -> list[str]:
+    """`lerobot-eval` with the project's game protocol: Ms. Pac-Man through `--env.type=atari`,
+    one env, episode i reset with seed `seed + i`, full games unless `max_episode_steps`."""
+    cap = [f"--env.max_episode_steps={max_episode_steps}"] if max_episode_steps else []
+    return [
+        bin_path("lerobot-eval"),
+        f"--policy.path={ckpt}",
+        "--env.type=atari",
+        "--env.task=MsPacman-v5",
+        f"--eval.n_episodes={episodes}",
+        "--eval.batch_size=1",
+        "--policy.device=cpu",
+        f"--output_dir={eval_dir}",
+        f"--seed={seed}",
+        *cap,
+    ]
+
+
+def eval_scores(eval_dir: Path) -> list[float]:
+    """Per-episode game scores of a lerobot-eval run (0.6.1: `per_task[0].metrics.sum_rewards[i]`)."""
+    info = json.loads((eval_dir / "eval_info.json").read_text())
+    return [float(r) for r in info["per_task"][0]["metrics"]["sum_rewards"]]
+
+
 _METRIC = re.compile(r"(\w+):(-?[0-9.]+(?:e-?\d+)?)\b")
 
 
@@ -332,21 +388,7 @@ def main(argv: list[str] | None = None) -> None:
     log_freq = max(1, steps // 50)
     train_dir = out / "train"
     train_log = run(
-        [
-            bin_path("lerobot-train"),
-            "--policy.type=swinplus",
-            f"--dataset.repo_id={REPO_ID}",
-            f"--dataset.root={dataset}",
-            f"--dataset.eval_split={EVAL_SPLIT}",
-            "--policy.device=cpu",
-            f"--output_dir={train_dir}",
-            f"--steps={steps}",
-            f"--batch_size={scale.batch_size}",
-            "--num_workers=1",
-            f"--log_freq={log_freq}",
-            f"--save_freq={steps}",
-            "--seed=1000",
-        ],
+        train_command(dataset, REPO_ID, train_dir, steps, scale.batch_size, 1000, log_freq),
         logs / "train.log",
     )
     curves = parse_train_log(train_log, log_freq)
@@ -370,20 +412,8 @@ def main(argv: list[str] | None = None) -> None:
     # same seeds (lerobot-eval resets episode i with --seed + i).
     t = time.perf_counter()
     eval_dir = out / "eval"
-    env_args = [f"--env.max_episode_steps={args.max_episode_steps}"] if args.max_episode_steps else []
     eval_proc = start(
-        [
-            bin_path("lerobot-eval"),
-            f"--policy.path={ckpt}",
-            "--env.type=atari",
-            "--env.task=MsPacman-v5",
-            f"--eval.n_episodes={args.eval_episodes}",
-            "--eval.batch_size=1",
-            "--policy.device=cpu",
-            f"--output_dir={eval_dir}",
-            f"--seed={args.seed}",
-            *env_args,
-        ],
+        eval_command(ckpt, eval_dir, args.eval_episodes, args.seed, args.max_episode_steps),
         logs / "eval.log",
         threads=1,  # batch-1 inference gains nothing from a second thread; the baselines use that core
     )
@@ -394,9 +424,7 @@ def main(argv: list[str] | None = None) -> None:
     expert_scores = baseline_scores("expert", expert_seeds, env_kwargs)
     timings["baselines_s"] = time.perf_counter() - t
     finish(eval_proc, logs / "eval.log")
-    eval_info = json.loads((eval_dir / "eval_info.json").read_text())
-    # lerobot-eval 0.6.1: per_task[0].metrics.sum_rewards[i] is episode i's game score.
-    policy_scores = [float(r) for r in eval_info["per_task"][0]["metrics"]["sum_rewards"]]
+    policy_scores = eval_scores(eval_dir)
     timings["eval_s"] = time.perf_counter() - t
 
     plot_scores(

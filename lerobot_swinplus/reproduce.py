@@ -36,10 +36,13 @@ from .pipeline import (
     REPO_ID,
     baseline_scores,
     bin_path,
+    eval_command,
+    eval_scores,
     parse_train_log,
     plot_scores,
     run,
     score_stats,
+    train_command,
 )
 
 logger = logging.getLogger("swinplus-table4")
@@ -68,22 +71,16 @@ def train_one(args: argparse.Namespace, backbone: str, seed: int, steps: int, ga
     log_freq = max(1, steps // 40)
     t0 = time.perf_counter()
     text = run(
-        [
-            bin_path("lerobot-train"),
-            "--policy.type=swinplus",
+        train_command(
+            args.dataset_root,
+            args.repo_id,
+            run_dir / "train",
+            steps,
+            args.batch_size,
+            seed,
+            log_freq,
             f"--policy.backbone={backbone}",
-            f"--dataset.repo_id={args.repo_id}",
-            f"--dataset.root={args.dataset_root}",
-            f"--dataset.eval_split={EVAL_SPLIT}",
-            "--policy.device=cpu",
-            f"--output_dir={run_dir / 'train'}",
-            f"--steps={steps}",
-            f"--batch_size={args.batch_size}",
-            "--num_workers=1",
-            f"--log_freq={log_freq}",
-            f"--save_freq={steps}",
-            f"--seed={seed}",
-        ],
+        ),
         logs / "train.log",
         threads=1,
     )
@@ -105,25 +102,12 @@ def train_one(args: argparse.Namespace, backbone: str, seed: int, steps: int, ga
     )
     heldout = json.loads(heldout_file.read_text())
     eval_dir = run_dir / "eval"
-    env_args = [f"--env.max_episode_steps={args.max_episode_steps}"] if args.max_episode_steps else []
     run(
-        [
-            bin_path("lerobot-eval"),
-            f"--policy.path={ckpt}",
-            "--env.type=atari",
-            "--env.task=MsPacman-v5",
-            f"--eval.n_episodes={len(game_seeds)}",
-            "--eval.batch_size=1",
-            "--policy.device=cpu",
-            f"--output_dir={eval_dir}",
-            f"--seed={game_seeds[0]}",
-            *env_args,
-        ],
+        eval_command(ckpt, eval_dir, len(game_seeds), game_seeds[0], args.max_episode_steps),
         logs / "eval.log",
         threads=1,
     )
-    info = json.loads((eval_dir / "eval_info.json").read_text())
-    scores = [float(r) for r in info["per_task"][0]["metrics"]["sum_rewards"]]
+    scores = eval_scores(eval_dir)
 
     from .model_card import write_model_card
 

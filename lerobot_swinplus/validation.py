@@ -18,6 +18,7 @@ from typing import Any
 import torch
 from lerobot.datasets import LeRobotDataset, LeRobotDatasetMetadata
 from lerobot.datasets.factory import resolve_delta_timestamps
+from lerobot.datasets.feature_utils import get_delta_indices
 from lerobot.policies.factory import make_pre_post_processors
 from torch import Tensor
 from tqdm import tqdm
@@ -89,9 +90,7 @@ def head_accuracies(
     delta = resolve_delta_timestamps(policy.config, meta)
     dataset = LeRobotDataset(repo_id, root=root, episodes=episodes)
     if delta:
-        fps = meta.fps
-        delta_indices = {k: [round(d * fps) for d in v] for k, v in delta.items()}
-        loader = episode_context_batches(dataset, delta_indices, batch_size)
+        loader = episode_context_batches(dataset, get_delta_indices(delta, meta.fps), batch_size)
     else:
         loader = torch.utils.data.DataLoader(dataset, batch_size=batch_size, shuffle=False, num_workers=0)
     n_heads = policy.config.num_block_outputs

@@ -12,6 +12,8 @@ import numpy as np
 
 from dataset_tools.agc_layout import PAPER_ACTIONS
 
+ACTIONS = list(PAPER_ACTIONS)
+
 FEATURES = {
     "observation.image": {"dtype": "image", "shape": (210, 160, 3), "names": ["height", "width", "channel"]},
     "action": {"dtype": "int64", "shape": (1,), "names": list(PAPER_ACTIONS)},
@@ -74,16 +76,32 @@ def make_mspacman_dataset(
     return ds
 
 
-def run_cli(args: list[str], cwd: Path) -> str:
-    """Run one of this environment's console scripts offline; fail with its output tail. Returns
-    stdout + stderr."""
+def run_cli(args: list[str], cwd: Path, env: dict[str, str] | None = None) -> str:
+    """Run one of this environment's console scripts offline (plus `env`); fail with its output
+    tail. Returns stdout + stderr."""
     proc = subprocess.run(
         [str(Path(sys.executable).parent / args[0]), *args[1:]],
         capture_output=True,
         text=True,
         cwd=cwd,
         timeout=600,
-        env={**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled"},
+        env={**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled", **(env or {})},
     )
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     return proc.stdout + proc.stderr
+
+
+def make_config(backbone: str = "swinplus", **kwargs):
+    """A `SwinPlusConfig` with the features a Ms. Pac-Man dataset gives (no dataset needed)."""
+    from lerobot.configs import FeatureType, PolicyFeature
+
+    from lerobot_swinplus import SwinPlusConfig
+
+    return SwinPlusConfig(
+        device="cpu",
+        backbone=backbone,
+        action_names=ACTIONS,
+        input_features={"observation.image": PolicyFeature(FeatureType.VISUAL, (3, 210, 160))},
+        output_features={"action": PolicyFeature(FeatureType.ACTION, (1,))},
+        **kwargs,
+    )

@@ -7,25 +7,12 @@ from pathlib import Path
 
 import pytest
 import torch
-from lerobot.configs import FeatureType, PolicyFeature
-from lerobot_fixtures import run_cli
+from lerobot_fixtures import make_config, run_cli
 
 from lerobot_swinplus import SwinPlusConfig, SwinPlusPolicy
 from lerobot_swinplus.backbone_swinplus import SwinPlusBackbone
 
-ACTIONS = ["UP", "RIGHT", "LEFT", "DOWN"]
 BACKBONES = ["swinplus", "swin", "vit", "dt"]
-
-
-def make_config(backbone: str, **kwargs) -> SwinPlusConfig:
-    return SwinPlusConfig(
-        device="cpu",
-        backbone=backbone,
-        action_names=ACTIONS,
-        input_features={"observation.image": PolicyFeature(FeatureType.VISUAL, (3, 210, 160))},
-        output_features={"action": PolicyFeature(FeatureType.ACTION, (1,))},
-        **kwargs,
-    )
 
 
 def make_batch(cfg: SwinPlusConfig, b: int = 4, seed: int = 0) -> dict[str, torch.Tensor]:
@@ -63,7 +50,7 @@ def test_forward_shapes_and_gradients(backbone: str) -> None:
     cfg = make_config(backbone)
     policy = SwinPlusPolicy(cfg).train()
     batch = make_batch(cfg)
-    features = policy.model.backbone(*_backbone_inputs(policy, batch))
+    features = policy.model.backbone(*policy.model_inputs(batch))
     assert len(features) == len(policy.model.heads) == cfg.num_block_outputs == 6
     for f, dim, grid in zip(
         features, policy.model.backbone.out_dims, policy.model.backbone.out_grids, strict=True
@@ -78,12 +65,6 @@ def test_forward_shapes_and_gradients(backbone: str) -> None:
     policy.eval().reset()
     action = policy.select_action({"observation.image": torch.randn(3, 3, *cfg.input_size)})
     assert action.shape == (3, 1) and action.dtype == torch.int64
-
-
-def _backbone_inputs(policy: SwinPlusPolicy, batch: dict) -> tuple:
-    if policy.config.backbone == "dt":
-        return policy.dt_training_inputs(batch)
-    return (batch["observation.image"],)
 
 
 def test_swin_is_the_standard_arrangement() -> None:
@@ -264,6 +245,7 @@ def test_heldout_contexts_match_lerobot_delta_loading(mspacman_dataset: Path) ->
     """validation's one-read-per-frame contexts equal `LeRobotDataset(delta_timestamps=...)` items."""
     from lerobot.datasets import LeRobotDataset, LeRobotDatasetMetadata
     from lerobot.datasets.factory import resolve_delta_timestamps
+    from lerobot.datasets.feature_utils import get_delta_indices
 
     from lerobot_swinplus.validation import episode_context_batches
 
@@ -273,7 +255,7 @@ def test_heldout_contexts_match_lerobot_delta_loading(mspacman_dataset: Path) ->
     eps = [1, 2]  # two episodes: contexts must not cross their boundary
     reference = LeRobotDataset("local/mspacman", root=mspacman_dataset, episodes=eps, delta_timestamps=delta)
     plain = LeRobotDataset("local/mspacman", root=mspacman_dataset, episodes=eps)
-    indices = {k: [round(d * meta.fps) for d in v] for k, v in delta.items()}
+    indices = get_delta_indices(delta, meta.fps)
     batches = list(episode_context_batches(plain, indices, batch_size=7))
     assert sum(len(b["action"]) for b in batches) == len(reference)
     i = 0

@@ -17,6 +17,7 @@ from pathlib import Path
 import pytest
 import torch
 from lerobot.policies.factory import make_pre_post_processors
+from lerobot_fixtures import run_cli
 
 from lerobot_swinplus import SwinPlusConfig, SwinPlusPolicy
 from lerobot_swinplus.model_card import make_model_card, write_model_card
@@ -30,17 +31,11 @@ def run_intercepted(args: list[str], tmp_path: Path) -> tuple[list[dict], Path]:
     """Run a console script with hub uploads intercepted; returns the recorded calls and the store."""
     log, store = tmp_path / "hub_calls.jsonl", tmp_path / "hub"
     env = {
-        **os.environ,
-        "HF_HUB_OFFLINE": "1",
-        "WANDB_MODE": "disabled",
         "PYTHONPATH": os.pathsep.join([str(INTERCEPT), os.environ.get("PYTHONPATH", "")]),
         "HUB_INTERCEPT_LOG": str(log),
         "HUB_INTERCEPT_DIR": str(store),
     }
-    proc = subprocess.run(
-        [str(BIN / args[0]), *args[1:]], capture_output=True, text=True, cwd=tmp_path, env=env, timeout=600
-    )
-    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    run_cli(args, tmp_path, env)
     calls = [json.loads(line) for line in log.read_text().splitlines()] if log.exists() else []
     return calls, store
 
@@ -113,9 +108,9 @@ def test_train_push_then_share_an_evaluated_card(mspacman_dataset: Path, tmp_pat
         pre.steps[-1].background,
         make_pre_post_processors(local.config, pretrained_path=str(ckpt))[0].steps[-1].background,
     )
-    proc = subprocess.run(
+    run_cli(
         [
-            str(BIN / "lerobot-eval"),
+            "lerobot-eval",
             f"--policy.path={repo}",
             "--env.type=atari",
             "--env.max_episode_steps=20",
@@ -124,12 +119,8 @@ def test_train_push_then_share_an_evaluated_card(mspacman_dataset: Path, tmp_pat
             "--policy.device=cpu",
             f"--output_dir={tmp_path / 'eval'}",
         ],
-        capture_output=True,
-        text=True,
-        env={**os.environ, "HF_HUB_OFFLINE": "1"},
-        timeout=600,
+        tmp_path,
     )
-    assert proc.returncode == 0, proc.stderr[-3000:]
 
     # After evaluation: write the figures into the card and share with swinplus-push.
     write_model_card(ckpt, "user/mspacman", {"mean_score": 70.0, "best_score": 90.0, "episodes": 2})

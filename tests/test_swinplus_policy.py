@@ -7,24 +7,12 @@ from pathlib import Path
 import pytest
 import torch
 import torch.nn.functional as F
-from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.datasets import LeRobotDatasetMetadata
 from lerobot.policies.factory import make_policy, make_pre_post_processors
+from lerobot_fixtures import ACTIONS, make_config
 
 from lerobot_swinplus import SwinPlusConfig, SwinPlusPolicy
 from lerobot_swinplus.processor_swinplus import SwinPlusPreprocessorStep
-
-ACTIONS = ["UP", "RIGHT", "LEFT", "DOWN"]
-
-
-def make_config(**kwargs) -> SwinPlusConfig:
-    return SwinPlusConfig(
-        device="cpu",
-        action_names=ACTIONS,
-        input_features={"observation.image": PolicyFeature(FeatureType.VISUAL, (3, 210, 160))},
-        output_features={"action": PolicyFeature(FeatureType.ACTION, (1,))},
-        **kwargs,
-    )
 
 
 @pytest.mark.parametrize(
