@@ -1,42 +1,66 @@
 """`agc-record`: record expert Ms. Pac-Man demonstrations in the AGC layout (v2 dialect).
 
-    agc-record --game mspacman --episodes 10 --output DEMO_ROOT [--seed 0] [--frame-skip 4]
+    agc-record --game mspacman --episodes 10 --output DEMO_ROOT [--seed 0] [--noise 0.1] [--workers 2]
+    agc-record --game mspacman --episodes 10 --output DEMO_ROOT --policy CKPT --beta 0.3   # DAgger
 
 writes `DEMO_ROOT/trajectories/mspacman/<id>.txt` and `DEMO_ROOT/screens/mspacman/<id>/<k>.png`, which
 `agc-to-lerobot DEMO_ROOT --game mspacman --fps 15 ...` reads unchanged (15 = 60 Hz / frame skip).
 
-One row and one screen per decision: screen k is the observation the expert saw before pressing
-action k (an ALE id: 2 UP, 3 RIGHT, 4 LEFT, 5 DOWN); row k's reward is what action k-1 earned and its
-score the running total, as in AGC. After the last decision one more row holds the final screen with
-its reward and terminal flag (1 at game over, 0 when `--max-steps` cut the episode) and action NOOP,
-which the converter drops as outside the kept actions: so every decision is one training frame and
-the rewards still add up to the game score.
+One row and one screen per decision: screen k is the state visited before decision k, and row k's
+action is the **expert's label** for that state (an ALE id: 2 UP, 3 RIGHT, 4 LEFT, 5 DOWN), a fresh
+planner decision whoever pressed the button. On a frozen board (the intro, a death animation, the
+pause after a ghost is eaten), where no action changes the game, the row holds NOOP, which the
+converter drops and counts: only decisions that matter become training frames. Row k's reward is what
+decision k-1 earned and its score the running total, as in AGC. After the last decision one more row
+holds the final screen with its reward and terminal flag (1 at game over, 0 when `--max-steps` cut the
+episode) and NOOP, so the rewards still add up to the game score.
+
+Who pressed: the expert, unless
+  * `--policy CKPT --beta B`: DAgger (Ross et al. 2011). At each decision the checkpoint's choice is
+    pressed with probability 1 - B, the expert's with probability B; B = 1 is plain recording;
+  * `--noise E`: with probability E a uniformly random button replaces the press (DART-style
+    exploration: the states leave the expert's path, the labels stay the expert's).
+What was pressed and by whom goes to `DEMO_ROOT/actors/mspacman/<id>.csv` (`frame,actor,action`;
+replaying those actions from the episode's seed and no-op start reproduces the screens); the
+per-episode summary counts the actors.
 
 Episodes play `AtariEnv` under the evaluation protocol (ALE v5: sticky actions 0.25 unless
-`--sticky`), episode e with seed `--seed + e`. Ids are consecutive integers, after the largest id
-already in DEMO_ROOT (so a second run appends), or from `--first-id`; an existing id is never
-overwritten without `--overwrite`. The screens are written as the episode plays and the `.txt` last:
-Ctrl-C (or SIGTERM) removes the unfinished episode's screens, finished episodes stay whole.
-Per-episode summaries are printed as JSON and appended to `DEMO_ROOT/agc_record.jsonl`.
+`--sticky`), episode e with seed `--seed + e`, after a no-op start of 0..`--noop-max` emulator frames
+drawn from that seed, which shifts where decisions fall in the game's animation: different seeds give
+different games from the first decision. Ids are consecutive integers, after the largest id already
+in DEMO_ROOT (so a second run appends), or from `--first-id`; an existing id is never overwritten
+without `--overwrite`. The screens are written as the episode plays and the `.txt` last: Ctrl-C (or
+SIGTERM) removes the unfinished episodes' files, finished episodes stay whole. Per-episode summaries
+are printed as JSON and appended to `DEMO_ROOT/agc_record.jsonl`. `--workers N` plays N episodes at a
+time in separate processes.
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import json
+import multiprocessing
+import os
 import shutil
 import signal
 import sys
 import time
+from collections import Counter
 from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from tqdm import tqdm
 
 from dataset_tools.agc_layout import (
     AGC_GAMES,
     ALE_ACTION_IDS,
+    ALE_ACTION_NAMES,
+    PAPER_ACTIONS,
     AgcRow,
     screens_dir,
     trajectory_path,
@@ -47,6 +71,10 @@ from dataset_tools.cli_signals import signals_raise_keyboard_interrupt
 
 SUPPORTED_GAMES = ("mspacman",)
 SUMMARY_FILE = "agc_record.jsonl"
+ACTORS_HEADER = "frame,actor,action"
+NOOP = ALE_ACTION_IDS["NOOP"]
+DEFAULT_NOOP_MAX = 30
+ALL_PHASES = (0, 1, 2, 3)
 
 
 class RecordingInterrupted(KeyboardInterrupt):
@@ -55,6 +83,50 @@ class RecordingInterrupted(KeyboardInterrupt):
     def __init__(self, finished: list[dict[str, Any]]) -> None:
         super().__init__(f"interrupted after {len(finished)} finished episode(s)")
         self.finished = finished
+
+
+@dataclass(frozen=True)
+class RecordSettings:
+    """Everything that decides how an episode is played (the same in every worker)."""
+
+    game: str = "mspacman"
+    frame_skip: int = 4
+    sticky: float = 0.25
+    depth: int | None = None
+    shallow_depth: int | None = None
+    danger_radius: int | None = None
+    max_steps: int | None = None
+    noop_max: int = DEFAULT_NOOP_MAX
+    noop_phases: tuple[int, ...] = ALL_PHASES
+    noise: float = 0.0
+    policy: str | None = None
+    beta: float = 1.0
+    keep_frozen: bool = False
+
+    def validate(self) -> None:
+        if self.game not in SUPPORTED_GAMES:
+            raise ValueError(f"no expert for game {self.game!r}; supported: {', '.join(SUPPORTED_GAMES)}")
+        if not 0.0 <= self.sticky <= 1.0:
+            raise ValueError(f"--sticky must be in [0, 1], got {self.sticky}")
+        if not 0.0 <= self.noise <= 1.0:
+            raise ValueError(f"--noise must be in [0, 1], got {self.noise}")
+        if not 0.0 <= self.beta <= 1.0:
+            raise ValueError(f"--beta must be in [0, 1], got {self.beta}")
+        if self.beta < 1.0 and self.policy is None:
+            raise ValueError(f"--beta {self.beta} needs --policy CKPT (the agent that acts otherwise)")
+        if self.policy is not None and not (Path(self.policy) / "config.json").is_file():
+            raise ValueError(
+                f"--policy {self.policy}: no config.json there (expected a pretrained_model folder)"
+            )
+        if self.noop_max < 0:
+            raise ValueError(f"--noop-max must be >= 0, got {self.noop_max}")
+        if not self.noop_phases or not set(self.noop_phases) <= set(ALL_PHASES):
+            raise ValueError(
+                f"--noop-phases must be a non-empty subset of 0,1,2,3, got {list(self.noop_phases)}"
+            )
+        noop_frames_for(0, self.noop_max, self.noop_phases)  # some start length must fit
+        if self.max_steps is not None and self.max_steps < 1:
+            raise ValueError(f"--max-steps must be >= 1, got {self.max_steps}")
 
 
 def existing_ids(root: Path, game: str) -> list[int]:
@@ -83,72 +155,183 @@ def plan_ids(root: Path, game: str, episodes: int, first_id: int | None, overwri
     return ids
 
 
+def actors_path(root: Path, game: str, traj_id: int) -> Path:
+    """Who pressed what at each decision of a recorded trajectory (beside the AGC layout)."""
+    return Path(root) / "actors" / game / f"{traj_id}.csv"
+
+
+def read_actors(root: Path, game: str, traj_id: int) -> tuple[list[str], list[int]]:
+    """`(actors, ale_actions)` per decision, as `record_episode` wrote them."""
+    with open(actors_path(root, game, traj_id), newline="") as f:
+        rows = list(csv.DictReader(f))
+    return [r["actor"] for r in rows], [int(r["action"]) for r in rows]
+
+
+def noop_frames_for(seed: int, noop_max: int, phases: Sequence[int] = ALL_PHASES) -> int:
+    """The length of episode `seed`'s no-op start: 0..noop_max emulator frames, drawn from `seed`
+    among the lengths whose remainder mod 4 is in `phases`.
+
+    The Ms. Pac-Man intro ignores every input, so a no-op start changes one thing only: where the
+    4-frame decisions fall in the game's frames, its phase (starts k and k + 4 give the same screens,
+    one decision apart). Episodes of different phases never show the same screen; the main job
+    records its held-out episode in a phase that no training episode uses.
+    """
+    choices = [k for k in range(noop_max + 1) if k % 4 in phases]
+    if not choices:
+        raise ValueError(f"no no-op start of 0..{noop_max} frames has a phase in {list(phases)}")
+    return int(choices[np.random.default_rng([seed, 0]).integers(len(choices))])
+
+
 def _discard(root: Path, game: str, traj_id: int) -> None:
-    """Remove a trajectory's file, temporary file and screens (an unfinished or replaced episode)."""
+    """Remove a trajectory's files and screens (an unfinished or replaced episode)."""
     tpath = trajectory_path(root, game, traj_id)
     tpath.unlink(missing_ok=True)
     tpath.with_suffix(".txt.partial").unlink(missing_ok=True)
+    actors_path(root, game, traj_id).unlink(missing_ok=True)
     shutil.rmtree(screens_dir(root, game, traj_id), ignore_errors=True)
 
 
-def record_episode(
-    root: Path,
-    game: str,
-    traj_id: int,
-    seed: int,
-    env: Any,
-    planner: Any,
-    max_steps: int | None = None,
-    progress: bool = True,
-) -> dict[str, Any]:
-    """Play one expert episode and write it as trajectory `traj_id`; see the module docstring.
+class Recorder:
+    """The env, the planner and (for DAgger) the policy of one process, reused across episodes."""
 
-    Returns `{"traj_id", "seed", "score", "decisions", "rows", "terminated", "seconds"}`.
-    """
-    from lerobot_swinplus.expert.episodes import expert_actor, run_episode
+    def __init__(self, settings: RecordSettings) -> None:
+        from lerobot_swinplus.expert.episodes import make_env
+        from lerobot_swinplus.expert.planner import LookaheadPlanner
 
-    _discard(root, game, traj_id)  # stale screens of a crashed run, or an id being overwritten
-    sdir = screens_dir(root, game, traj_id)
-    sdir.mkdir(parents=True)
-    rows: list[AgcRow] = []
-    score, reward_in, terminal = 0, 0, False
-    start = time.perf_counter()
-    bar = tqdm(total=max_steps, desc=f"{game} #{traj_id} (seed {seed})", unit="dec", disable=not progress)
-    try:
-        for d in run_episode(env, expert_actor(planner), seed, max_steps):
-            k = len(rows)
-            write_screen(sdir / f"{k}.png", d.screen)
-            # Row k: what the expert saw and pressed at decision k, with what decision k-1 earned.
-            rows.append(AgcRow(frame=k, reward=reward_in, score=score, terminal=False, action=d.ale_action))
-            reward_in = int(d.reward)
-            score += reward_in
-            terminal = d.terminated
-            bar.update()
-            bar.set_postfix(score=score, lives=d.lives, refresh=False)
-        if not rows:
-            raise ValueError(f"max_steps={max_steps}: an episode needs at least one decision")
-        # The final state: its reward and terminal flag, and NOOP (dropped by the converter).
-        k = len(rows)
-        write_screen(sdir / f"{k}.png", env.render())
-        rows.append(
-            AgcRow(frame=k, reward=reward_in, score=score, terminal=terminal, action=ALE_ACTION_IDS["NOOP"])
+        self.settings = settings
+        self.env = make_env(
+            task=f"{AGC_GAMES[settings.game]}-v5",
+            frameskip=settings.frame_skip,
+            repeat_action_probability=settings.sticky,
+            render_mode="rgb_array",
         )
-        write_trajectory_text(root, game, traj_id, rows)
-    except BaseException:
-        # KeyboardInterrupt above all: an episode is on disk whole or not at all.
-        _discard(root, game, traj_id)
-        raise
-    finally:
-        bar.close()
-    return {
-        "traj_id": traj_id,
-        "seed": seed,
-        "score": score,
-        "decisions": len(rows) - 1,
-        "rows": len(rows),
-        "terminated": terminal,
-        "seconds": round(time.perf_counter() - start, 2),
-    }
+        knobs = {"depth": settings.depth, "shallow_depth": settings.shallow_depth}
+        knobs["danger_radius"] = settings.danger_radius
+        self.planner = LookaheadPlanner(
+            frameskip=settings.frame_skip, **{k: v for k, v in knobs.items() if v is not None}
+        )
+        self.player = None
+        if settings.policy is not None:
+            from lerobot_swinplus.play import PolicyPlayer
+
+            self.player = PolicyPlayer(settings.policy)
+            if tuple(self.player.action_names) != PAPER_ACTIONS:
+                raise ValueError(
+                    f"--policy {settings.policy} presses {self.player.action_names}; the expert labels "
+                    f"{list(PAPER_ACTIONS)}"
+                )
+
+    def close(self) -> None:
+        self.env.close()
+
+    def record_episode(
+        self, root: Path, traj_id: int, seed: int, progress: bool = True, position: int = 0
+    ) -> dict[str, Any]:
+        """Play one episode and write it as trajectory `traj_id`; see the module docstring.
+
+        Returns `{"traj_id", "seed", "score", "decisions", "rows", "frozen", "actors", "noop_frames",
+        "terminated", "seconds", ...}`.
+        """
+        from lerobot_swinplus.expert.episodes import labelled_actor, run_episode
+
+        s, game = self.settings, self.settings.game
+        _discard(root, game, traj_id)  # stale files of a crashed run, or an id being overwritten
+        sdir = screens_dir(root, game, traj_id)
+        sdir.mkdir(parents=True)
+        if self.player is not None:
+            self.player.reset()
+        actor = labelled_actor(self.planner, seed, other=self.player, beta=s.beta, noise=s.noise)
+        noop = noop_frames_for(seed, s.noop_max, s.noop_phases)
+        rows: list[AgcRow] = []
+        pressed: list[tuple[int, str, int]] = []
+        frozen_flags: list[int | None] = []
+        score, reward_in, terminal = 0, 0, False
+        start = time.perf_counter()
+        bar = tqdm(
+            total=s.max_steps,
+            desc=f"{game} #{traj_id} (seed {seed})",
+            unit="dec",
+            disable=not progress,
+            position=position,
+            leave=position == 0,
+        )
+        try:
+            for d in run_episode(self.env, actor, seed, s.max_steps, noop_frames=noop):
+                k = len(rows)
+                write_screen(sdir / f"{k}.png", d.screen)
+                if d.label is not None:
+                    label = ALE_ACTION_IDS[PAPER_ACTIONS[d.label]]
+                else:  # a frozen board: NOOP, or (an ablation) the press that was held
+                    label = d.ale_action if s.keep_frozen else NOOP
+                # Row k: the state seen at decision k, the expert's label, what decision k-1 earned.
+                rows.append(AgcRow(frame=k, reward=reward_in, score=score, terminal=False, action=label))
+                pressed.append((k, d.actor, d.ale_action))
+                frozen_flags.append(d.label)
+                reward_in = int(d.reward)
+                score += reward_in
+                terminal = d.terminated
+                bar.update()
+                bar.set_postfix(score=score, lives=d.lives, refresh=False)
+            if not rows:
+                raise ValueError(f"max_steps={s.max_steps}: an episode needs at least one decision")
+            # The final state: its reward and terminal flag, and NOOP (dropped by the converter).
+            k = len(rows)
+            write_screen(sdir / f"{k}.png", self.env.render())
+            rows.append(AgcRow(frame=k, reward=reward_in, score=score, terminal=terminal, action=NOOP))
+            _write_actors(root, game, traj_id, pressed)
+            write_trajectory_text(root, game, traj_id, rows)
+        except BaseException:
+            # KeyboardInterrupt above all: an episode is on disk whole or not at all.
+            _discard(root, game, traj_id)
+            raise
+        finally:
+            bar.close()
+        labels = [r.action for r in rows[:-1]]
+        return {
+            "traj_id": traj_id,
+            "seed": seed,
+            "score": score,
+            "decisions": len(labels),
+            "rows": len(rows),
+            "frozen": sum(d is None for d in frozen_flags),
+            "training_frames": len(labels) - labels.count(NOOP),
+            "labels": {ALE_ACTION_NAMES[a]: n for a, n in sorted(Counter(labels).items())},
+            "actors": dict(sorted(Counter(a for _, a, _ in pressed).items())),
+            "noop_frames": noop,
+            "noise": s.noise,
+            "policy": s.policy,
+            "beta": s.beta,
+            "terminated": terminal,
+            "seconds": round(time.perf_counter() - start, 2),
+        }
+
+
+def _write_actors(root: Path, game: str, traj_id: int, pressed: list[tuple[int, str, int]]) -> None:
+    path = actors_path(root, game, traj_id)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".csv.partial")
+    with open(tmp, "w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(ACTORS_HEADER.split(","))
+        writer.writerows(pressed)
+    os.replace(tmp, path)
+
+
+# One Recorder per worker process, built by the pool's initializer.
+_WORKER: Recorder | None = None
+
+
+def _init_worker(settings: RecordSettings) -> None:
+    global _WORKER
+    import torch
+
+    torch.set_num_threads(1)
+    _WORKER = Recorder(settings)
+
+
+def _worker_episode(root: Path, traj_id: int, seed: int, position: int) -> dict[str, Any]:
+    assert _WORKER is not None
+    return _WORKER.record_episode(root, traj_id, seed, progress=False, position=position)
 
 
 def record(
@@ -163,11 +346,18 @@ def record(
     shallow_depth: int | None = None,
     danger_radius: int | None = None,
     max_steps: int | None = None,
+    noop_max: int = DEFAULT_NOOP_MAX,
+    noop_phases: Sequence[int] = ALL_PHASES,
+    noise: float = 0.0,
+    policy: str | Path | None = None,
+    beta: float = 1.0,
+    keep_frozen: bool = False,
     first_id: int | None = None,
     overwrite: bool = False,
     progress: bool = True,
+    workers: int = 1,
 ) -> list[dict[str, Any]]:
-    """Record `episodes` expert episodes under `output`; returns one summary dict per episode.
+    """Record `episodes` episodes under `output`; returns one summary dict per episode, in id order.
 
     Args:
         game: AGC game folder name; only `mspacman` has an expert.
@@ -176,40 +366,77 @@ def record(
         sticky: ALE repeat_action_probability (v5: 0.25).
         depth, shallow_depth, danger_radius: planner knobs (see `LookaheadPlanner`; None = its default).
         max_steps: cut each episode after this many decisions (None: play to game over).
+        noop_max: longest no-op start, in emulator frames.
+        noop_phases: the phases (start length mod 4) a no-op start may have; see `noop_frames_for`.
+        noise: probability that a random button replaces a press.
+        policy, beta: DAgger; the checkpoint acts with probability 1 - beta.
+        keep_frozen: label frozen boards with the press that was held instead of NOOP (the old
+            behaviour, kept for the ablation in docs/quality.md).
         first_id, overwrite: see `plan_ids`.
+        workers: episodes played at a time, each in its own process.
 
     Raises:
-        RecordingInterrupted: on Ctrl-C / SIGTERM, after removing the unfinished episode.
+        RecordingInterrupted: on Ctrl-C / SIGTERM, after removing the unfinished episodes.
     """
-    if game not in SUPPORTED_GAMES:
-        raise ValueError(f"no expert for game {game!r}; supported: {', '.join(SUPPORTED_GAMES)}")
+    settings = RecordSettings(
+        game=game,
+        frame_skip=frame_skip,
+        sticky=sticky,
+        depth=depth,
+        shallow_depth=shallow_depth,
+        danger_radius=danger_radius,
+        max_steps=max_steps,
+        noop_max=noop_max,
+        noop_phases=tuple(int(p) for p in noop_phases),
+        noise=noise,
+        policy=None if policy is None else str(policy),
+        beta=beta,
+        keep_frozen=keep_frozen,
+    )
+    settings.validate()
     if episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {episodes}")
-    from lerobot_swinplus.expert.episodes import make_env
-    from lerobot_swinplus.expert.planner import LookaheadPlanner
-
+    if workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {workers}")
     root = Path(output)
     ids = plan_ids(root, game, episodes, first_id, overwrite)
-    env = make_env(
-        task=f"{AGC_GAMES[game]}-v5",
-        frameskip=frame_skip,
-        repeat_action_probability=sticky,
-        render_mode="rgb_array",
-    )
-    knobs = {"depth": depth, "shallow_depth": shallow_depth, "danger_radius": danger_radius}
-    planner = LookaheadPlanner(frameskip=frame_skip, **{k: v for k, v in knobs.items() if v is not None})
+    jobs = [(traj_id, seed + e) for e, traj_id in enumerate(ids)]
     finished: list[dict[str, Any]] = []
+
+    def keep(summary: dict[str, Any]) -> None:
+        finished.append(summary)
+        with open(root / SUMMARY_FILE, "a") as f:
+            f.write(json.dumps(summary) + "\n")
+
     try:
-        for e, traj_id in enumerate(ids):
-            summary = record_episode(root, game, traj_id, seed + e, env, planner, max_steps, progress)
-            finished.append(summary)
-            with open(root / SUMMARY_FILE, "a") as f:
-                f.write(json.dumps(summary) + "\n")
+        if workers == 1:
+            recorder = Recorder(settings)
+            try:
+                for traj_id, s in jobs:
+                    keep(recorder.record_episode(root, traj_id, s, progress))
+            finally:
+                recorder.close()
+        else:
+            with ProcessPoolExecutor(
+                min(workers, len(jobs)),
+                mp_context=multiprocessing.get_context("spawn"),
+                initializer=_init_worker,
+                initargs=(settings,),
+            ) as pool:
+                futures = [pool.submit(_worker_episode, root, t, s, 0) for t, s in jobs]
+                bar = tqdm(total=len(jobs), desc=f"{game} episodes", unit="ep", disable=not progress)
+                for future in as_completed(futures):
+                    keep(future.result())
+                    bar.update()
+                    bar.set_postfix(score=finished[-1]["score"], refresh=False)
+                bar.close()
     except KeyboardInterrupt:
-        raise RecordingInterrupted(finished) from None
-    finally:
-        env.close()
-    return finished
+        # Workers see the same Ctrl-C and remove their unfinished episodes; finished ones stay.
+        for traj_id, _ in jobs:
+            if traj_id not in {f["traj_id"] for f in finished}:
+                _discard(root, game, traj_id)
+        raise RecordingInterrupted(sorted(finished, key=lambda f: f["traj_id"])) from None
+    return sorted(finished, key=lambda f: f["traj_id"])
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -217,7 +444,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = argparse.ArgumentParser(
         prog="agc-record",
-        description="Record expert Ms. Pac-Man episodes in the AGC layout (v2). See docs/env_and_expert.md.",
+        description="Record expert-labelled Ms. Pac-Man episodes in the AGC layout (v2). "
+        "See docs/env_and_expert.md.",
     )
     p.add_argument("--game", default="mspacman", choices=SUPPORTED_GAMES, help="AGC game folder name")
     p.add_argument("--episodes", type=int, default=10, help="episodes to record (default 10)")
@@ -225,6 +453,34 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="episode e uses seed SEED + e (default 0)")
     p.add_argument("--frame-skip", type=int, default=4, help="emulator frames per decision (default 4)")
     p.add_argument("--sticky", type=float, default=0.25, help="sticky-action probability (default 0.25)")
+    p.add_argument(
+        "--noop-max",
+        type=int,
+        default=DEFAULT_NOOP_MAX,
+        help=f"longest no-op start in emulator frames, drawn per seed (default {DEFAULT_NOOP_MAX})",
+    )
+    p.add_argument(
+        "--noop-phases",
+        default="0,1,2,3",
+        help="allowed no-op start lengths mod 4, comma-separated (default all; see the docs)",
+    )
+    p.add_argument(
+        "--noise", type=float, default=0.0, help="probability of a random press instead (default 0)"
+    )
+    p.add_argument(
+        "--keep-frozen",
+        action="store_true",
+        help="label frozen boards with the held press instead of NOOP (an ablation; default off)",
+    )
+    p.add_argument(
+        "--policy", type=Path, help="DAgger: a pretrained_model folder that acts with prob 1 - BETA"
+    )
+    p.add_argument(
+        "--beta",
+        type=float,
+        default=None,
+        help="DAgger: probability that the expert acts (default 0 with --policy)",
+    )
     p.add_argument(
         "--depth",
         type=int,
@@ -250,6 +506,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--first-id", type=int, default=None, help="first trajectory id (default: after the largest)"
     )
     p.add_argument("--overwrite", action="store_true", help="replace trajectories whose ids already exist")
+    p.add_argument("--workers", type=int, default=1, help="episodes played at a time (processes)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     return p
 
@@ -257,6 +514,10 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """The console script: one JSON line per finished episode, then a JSON summary line."""
     args = build_parser().parse_args(argv)
+    if args.beta is not None and args.policy is None:
+        print("agc-record: error: --beta needs --policy CKPT", file=sys.stderr)
+        return 2
+    beta = 0.0 if args.beta is None and args.policy is not None else (1.0 if args.beta is None else args.beta)
     # SIGTERM unwinds like Ctrl-C; SIGINT too even when the shell started us with it ignored
     # (background jobs of non-interactive shells), so `kill -INT` always drops the unfinished episode.
     try:
@@ -272,9 +533,16 @@ def main(argv: Sequence[str] | None = None) -> int:
                 shallow_depth=args.shallow_depth,
                 danger_radius=args.danger_radius,
                 max_steps=args.max_steps,
+                noop_max=args.noop_max,
+                noop_phases=_phases(args.noop_phases),
+                noise=args.noise,
+                policy=args.policy,
+                beta=beta,
+                keep_frozen=args.keep_frozen,
                 first_id=args.first_id,
                 overwrite=args.overwrite,
                 progress=not args.no_progress,
+                workers=args.workers,
             )
     except RecordingInterrupted as e:
         for s in e.finished:
@@ -289,9 +557,35 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     for s in episodes:
         print(json.dumps(s))
-    scores = [s["score"] for s in episodes]
-    print(json.dumps({"episodes": len(scores), "mean_score": sum(scores) / len(scores), "scores": scores}))
+    print(json.dumps(overall_summary(episodes)))
     return 0
+
+
+def _phases(text: str) -> tuple[int, ...]:
+    try:
+        return tuple(int(p) for p in text.split(",") if p.strip())
+    except ValueError:
+        raise ValueError(f"--noop-phases must be integers 0..3, comma-separated, got {text!r}") from None
+
+
+def overall_summary(episodes: list[dict[str, Any]]) -> dict[str, Any]:
+    """The last line of the CLI's output: scores, frames and who acted, over all episodes."""
+    scores = [s["score"] for s in episodes]
+    actors: Counter[str] = Counter()
+    for s in episodes:
+        actors.update(s["actors"])
+    decisions = sum(s["decisions"] for s in episodes)
+    frozen = sum(s["frozen"] for s in episodes)
+    frames = sum(s["training_frames"] for s in episodes)
+    return {
+        "episodes": len(scores),
+        "mean_score": sum(scores) / len(scores),
+        "scores": scores,
+        "decisions": decisions,
+        "frozen": frozen,
+        "training_frames": frames,
+        "actors": dict(sorted(actors.items())),
+    }
 
 
 if __name__ == "__main__":

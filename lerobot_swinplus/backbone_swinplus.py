@@ -36,6 +36,19 @@ from .swin_ops import (
 )
 
 BLOCK_MODES = ("plain", "shift", "reverse")
+TOKEN_NORMS = ("layer", "none")
+
+
+def token_norm(kind: str, dim: int) -> nn.Module:
+    """The per-token normalisation: LayerNorm (Swin's and Table 3's) or none.
+
+    After background removal most tokens hold (almost) nothing; LayerNorm rescales each token to unit
+    variance, so an empty token speaks as loudly as the one holding the player. `none` keeps the
+    magnitudes (see docs/quality.md for what that does to learning).
+    """
+    if kind not in TOKEN_NORMS:
+        raise ValueError(f"`token_norm` must be one of {TOKEN_NORMS}, got {kind!r}")
+    return nn.LayerNorm(dim) if kind == "layer" else nn.Identity()
 
 
 def block_modes(depth: int) -> tuple[str, ...]:
@@ -155,6 +168,7 @@ class SwinPlusBlock(nn.Module):
         mask_value: float = -100.0,
         use_padding_mask: bool = True,
         preceding_shifts: int = 0,
+        norm: str = "layer",
     ):
         super().__init__()
         if mode not in BLOCK_MODES:
@@ -165,9 +179,9 @@ class SwinPlusBlock(nn.Module):
         self.shift = 0 if mode == "plain" else shift
         # A `reverse` block undoes the arrangement left by the `shift` blocks before it.
         self.preceding_shifts = preceding_shifts if mode == "reverse" else 0
-        self.norm1 = nn.LayerNorm(dim)
+        self.norm1 = token_norm(norm, dim)
         self.attn = WindowAttention(dim, num_heads, window, attn_dropout, proj_dropout)
-        self.norm2 = nn.LayerNorm(dim)
+        self.norm2 = token_norm(norm, dim)
         hidden = int(dim * mlp_ratio)
         self.mlp = nn.Sequential(
             nn.Linear(dim, hidden),
@@ -212,10 +226,10 @@ class SwinPlusBlock(nn.Module):
 class PatchEncoder(nn.Module):
     """Patch Partitioner + convolution (Eq. 2): `(B, C, H, W)` image -> `(B, H/ph, W/pw, D)` tokens."""
 
-    def __init__(self, in_channels: int, dim: int, patch: tuple[int, int]):
+    def __init__(self, in_channels: int, dim: int, patch: tuple[int, int], norm: str = "layer"):
         super().__init__()
         self.proj = nn.Conv2d(in_channels, dim, kernel_size=patch, stride=patch)
-        self.norm = nn.LayerNorm(dim)
+        self.norm = token_norm(norm, dim)
 
     def forward(self, x: Tensor) -> Tensor:
         return self.norm(self.proj(x).permute(0, 2, 3, 1))
@@ -226,11 +240,11 @@ class LinearPatchEmbedding(nn.Module):
     `(B, C, H, W)` -> `(B, H/ph, W/pw, D)`. (The same function class as a conv with kernel = stride =
     patch; the paper contrasts the two, so the `swin` backbone keeps the linear form.)"""
 
-    def __init__(self, in_channels: int, dim: int, patch: tuple[int, int]):
+    def __init__(self, in_channels: int, dim: int, patch: tuple[int, int], norm: str = "layer"):
         super().__init__()
         self.patch = patch
         self.proj = nn.Linear(in_channels * patch[0] * patch[1], dim)
-        self.norm = nn.LayerNorm(dim)
+        self.norm = token_norm(norm, dim)
 
     def forward(self, x: Tensor) -> Tensor:
         b, c, h, w = x.shape
@@ -246,9 +260,9 @@ class PatchMerging(nn.Module):
     (Swin's PatchMerging reduces to 2C). Odd grids are zero-padded first.
     """
 
-    def __init__(self, dim: int, out_dim: int):
+    def __init__(self, dim: int, out_dim: int, norm: str = "layer"):
         super().__init__()
-        self.norm = nn.LayerNorm(4 * dim)
+        self.norm = token_norm(norm, 4 * dim)
         self.reduction = nn.Linear(4 * dim, out_dim, bias=False)
 
     def forward(self, x: Tensor) -> Tensor:
@@ -286,6 +300,7 @@ class SwinPlusBackbone(nn.Module):
         use_padding_mask: bool = True,
         block_order: str = "swinplus",
         patch_embedding: str = "conv",
+        norm: str = "layer",
     ):
         super().__init__()
         if block_order not in ("swinplus", "swin"):
@@ -293,14 +308,14 @@ class SwinPlusBackbone(nn.Module):
         if patch_embedding not in ("conv", "linear"):
             raise ValueError(f"`patch_embedding` must be 'conv' or 'linear', got {patch_embedding!r}")
         embed = PatchEncoder if patch_embedding == "conv" else LinearPatchEmbedding
-        self.patch_encoder = embed(in_channels, embed_dims[0], patch_size)
+        self.patch_encoder = embed(in_channels, embed_dims[0], patch_size, norm)
         grid = (input_size[0] // patch_size[0], input_size[1] // patch_size[1])
         self.grids: list[tuple[int, int]] = []
         self.merges = nn.ModuleList()
         self.stages = nn.ModuleList()
         for i, (dim, depth, heads) in enumerate(zip(embed_dims, depths, num_heads, strict=True)):
             if i > 0:
-                self.merges.append(PatchMerging(embed_dims[i - 1], dim))
+                self.merges.append(PatchMerging(embed_dims[i - 1], dim, norm))
                 grid = merged_grid(grid)
             self.grids.append(grid)
             modes = block_modes(depth) if block_order == "swinplus" else swin_block_modes(depth)
@@ -318,6 +333,7 @@ class SwinPlusBackbone(nn.Module):
                     mask_value,
                     use_padding_mask,
                     preceding_shifts=modes[:k].count("shift"),
+                    norm=norm,
                 )
                 for k, mode in enumerate(modes)
             )

@@ -7,12 +7,22 @@ from typing import Any
 
 from lerobot.configs import FeatureType, NormalizationMode, PreTrainedConfig
 from lerobot.optim import AdamWConfig
+from lerobot.optim.schedulers import CosineDecayWithWarmupSchedulerConfig
 from lerobot.utils.constants import ACTION
+
+from .backbone_swinplus import TOKEN_NORMS
 
 # Heads that `select_action` can read from: one of the six block heads, or the mean of their logits.
 HEAD_CHOICES = ("mean", "first", "last", "0", "1", "2", "3", "4", "5")
 # Backbones behind the same Preprocessor and Action model (Table 4 of the paper).
 BACKBONES = ("swinplus", "swin", "vit", "dt")
+# "constant": Table 3's fixed learning rate. "cosine": a short linear warm-up, then cosine decay to
+# `optimizer_lr / 100` over exactly the run's `--steps`, whatever they are (see get_scheduler_preset).
+SCHEDULERS = ("constant", "cosine")
+# lerobot's cosine schedule shrinks warm-up and decay together when a run is shorter than its decay
+# steps: a decay far longer than any run makes both proportional to the run (2 % warm-up).
+_COSINE_DECAY_STEPS = 1_000_000
+_COSINE_WARMUP_STEPS = 20_000
 
 
 def _pair(name: str, value: Any) -> tuple[int, int]:
@@ -52,6 +62,9 @@ class SwinPlusConfig(PreTrainedConfig):
         attn_dropout: dropout on attention weights.
         mask_value: additive mask for padded keys and for keys from other shift regions (Eq. 4-5).
         head_hidden_dim: hidden width of each Action model MLP head.
+        token_norm: per-token normalisation in the Swin+ / Swin backbone and the heads: `layer`
+            (LayerNorm, as in Swin and Table 3) or `none`. After background removal most tokens are
+            empty, and LayerNorm scales each of them to unit variance; see docs/quality.md.
         augmented_loss_weight: weight of the shifted blocks' losses; None = 1/sqrt(N), N = number of
             augmented features (Eq. 6).
         inference_head: which head(s) `select_action` reads: "mean" (mean of the six heads' logits),
@@ -64,6 +77,11 @@ class SwinPlusConfig(PreTrainedConfig):
         dt_return_horizon: the `dt` return-to-go of step t is the sum of the next
             `dt_return_horizon` rewards (a horizon-truncated return, see docs/backbones.md).
         dt_return_scale: returns-to-go are divided by this before they are embedded.
+        n_obs_steps: frames the image backbones see, the current one and the `n_obs_steps - 1`
+            before it, stacked along the channels (1 = the paper's single frame). In training they
+            come from lerobot's delta indices, in the game from a queue kept by `select_action`
+            (cleared by `reset`), as lerobot's diffusion policy does. Motion (which way the player
+            and the ghosts go) is invisible in one frame; the `dt` backbone has its own `dt_context`.
         action_names: the action set in class-index order (filled from the dataset).
     """
 
@@ -94,6 +112,7 @@ class SwinPlusConfig(PreTrainedConfig):
     attn_dropout: float = 0.0
     mask_value: float = -100.0
     head_hidden_dim: int = 128
+    token_norm: str = "layer"
     augmented_loss_weight: float | None = None
     inference_head: str = "mean"
 
@@ -116,6 +135,7 @@ class SwinPlusConfig(PreTrainedConfig):
     optimizer_lr: float = 3e-4
     optimizer_weight_decay: float = 1e-2
     optimizer_grad_clip_norm: float = 10.0
+    scheduler: str = "constant"
 
     # The hub is unreachable by default and training must not fail for want of a repo_id.
     push_to_hub: bool = False
@@ -172,16 +192,30 @@ class SwinPlusConfig(PreTrainedConfig):
                 )
         if not 0.0 <= self.dropout < 1.0:
             raise ValueError(f"`dropout` must be in [0, 1), got {self.dropout}")
+        if self.token_norm not in TOKEN_NORMS:
+            raise ValueError(f"`token_norm` must be one of {TOKEN_NORMS}, got {self.token_norm!r}")
+        if self.token_norm != "layer" and self.backbone not in ("swinplus", "swin"):
+            raise ValueError(
+                f"`token_norm`={self.token_norm!r} is for the swinplus and swin backbones, got "
+                f"backbone {self.backbone!r}"
+            )
         if self.inference_head not in HEAD_CHOICES:
             raise ValueError(f"`inference_head` must be one of {HEAD_CHOICES}, got {self.inference_head!r}")
         if self.inference_head.isdigit() and int(self.inference_head) >= self.num_block_outputs:
             raise ValueError(
                 f"`inference_head`={self.inference_head} but the model has {self.num_block_outputs} heads"
             )
+        if self.scheduler not in SCHEDULERS:
+            raise ValueError(f"`scheduler` must be one of {SCHEDULERS}, got {self.scheduler!r}")
         if self.background_frames < 1:
             raise ValueError(f"`background_frames` must be >= 1, got {self.background_frames}")
-        if self.n_obs_steps != 1:
-            raise ValueError(f"`n_obs_steps` must be 1 (single-frame policy), got {self.n_obs_steps}")
+        if self.n_obs_steps < 1:
+            raise ValueError(f"`n_obs_steps` must be >= 1, got {self.n_obs_steps}")
+        if self.backbone == "dt" and self.n_obs_steps != 1:
+            raise ValueError(
+                f"`n_obs_steps`={self.n_obs_steps} with backbone `dt`: the Decision Transformer reads "
+                "its own context of `dt_context` frames; leave n_obs_steps at 1"
+            )
 
     # ---- derived quantities -------------------------------------------------------------------
     @property
@@ -258,19 +292,29 @@ class SwinPlusConfig(PreTrainedConfig):
             grad_clip_norm=self.optimizer_grad_clip_norm,
         )
 
-    def get_scheduler_preset(self) -> None:
-        return None
+    def get_scheduler_preset(self) -> CosineDecayWithWarmupSchedulerConfig | None:
+        if self.scheduler == "constant":
+            return None
+        return CosineDecayWithWarmupSchedulerConfig(
+            num_warmup_steps=_COSINE_WARMUP_STEPS,
+            num_decay_steps=_COSINE_DECAY_STEPS,
+            peak_lr=self.optimizer_lr,
+            decay_lr=self.optimizer_lr / 100,
+        )
 
     # The `dt` backbone reads a context of past frames and actions, and the rewards from the
     # context's first step to `dt_return_horizon` steps after the current one (for the returns-to-go).
-    # The others see the current frame only. Indices are in frames of the dataset.
+    # The others see the current frame and the `n_obs_steps - 1` before it. Indices are in frames of
+    # the dataset.
     @property
     def context_indices(self) -> list[int]:
         return list(range(1 - self.dt_context, 1))
 
     @property
     def observation_delta_indices(self) -> list[int] | None:
-        return self.context_indices if self.backbone == "dt" else None
+        if self.backbone == "dt":
+            return self.context_indices
+        return list(range(1 - self.n_obs_steps, 1)) if self.n_obs_steps > 1 else None
 
     @property
     def action_delta_indices(self) -> list[int] | None:

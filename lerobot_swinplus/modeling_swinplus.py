@@ -25,7 +25,7 @@ from lerobot.utils.constants import ACTION
 from torch import Tensor, nn
 
 from .backbone_dt import DecisionTransformerBackbone
-from .backbone_swinplus import SwinPlusBackbone
+from .backbone_swinplus import SwinPlusBackbone, token_norm
 from .backbone_vit import ViTBackbone
 from .configuration_swinplus import SwinPlusConfig
 
@@ -34,7 +34,9 @@ REWARD = "next.reward"
 
 def make_backbone(config: SwinPlusConfig) -> nn.Module:
     """The backbone named by `config.backbone`; each exposes `out_dims` and `out_grids` per block."""
-    common = dict(in_channels=config.in_channels, input_size=config.input_size, patch_size=config.patch_size)
+    # The image backbones see `n_obs_steps` frames stacked along the channels.
+    channels = config.in_channels * (config.n_obs_steps if config.backbone != "dt" else 1)
+    common = dict(in_channels=channels, input_size=config.input_size, patch_size=config.patch_size)
     swin = dict(
         embed_dims=config.embed_dims,
         depths=config.depths,
@@ -43,6 +45,7 @@ def make_backbone(config: SwinPlusConfig) -> nn.Module:
         mlp_ratio=config.mlp_ratio,
         attn_dropout=config.attn_dropout,
         mask_value=config.mask_value,
+        norm=config.token_norm,
     )
     if config.backbone == "swinplus":
         return SwinPlusBackbone(**common, **swin, shift=config.effective_shift)
@@ -88,9 +91,17 @@ class ActionHead(nn.Module):
     act as augmentation (a mean pool would be blind to the shift).
     """
 
-    def __init__(self, dim: int, grid: tuple[int, int], hidden: int, num_classes: int, dropout: float):
+    def __init__(
+        self,
+        dim: int,
+        grid: tuple[int, int],
+        hidden: int,
+        num_classes: int,
+        dropout: float,
+        norm: str = "layer",
+    ):
         super().__init__()
-        self.norm = nn.LayerNorm(dim)
+        self.norm = token_norm(norm, dim)
         self.mlp = nn.Sequential(
             nn.Dropout(dropout),
             nn.Linear(grid[0] * grid[1] * dim, hidden),
@@ -114,7 +125,9 @@ class SwinPlusModel(nn.Module):
         super().__init__()
         self.backbone = make_backbone(config)
         self.heads = nn.ModuleList(
-            ActionHead(dim, grid, config.head_hidden_dim, config.num_classes, config.dropout)
+            ActionHead(
+                dim, grid, config.head_hidden_dim, config.num_classes, config.dropout, config.token_norm
+            )
             for dim, grid in zip(self.backbone.out_dims, self.backbone.out_grids, strict=True)
         )
 
@@ -151,6 +164,7 @@ class SwinPlusPolicy(PreTrainedPolicy):
             # seen in training. A persistent buffer, so it travels in model.safetensors.
             self.register_buffer("target_return", torch.zeros(()))
         self._context: list[tuple[Tensor, Tensor]] = []  # dt at inference: (frame, action) per past step
+        self._frames: list[Tensor] = []  # n_obs_steps > 1 at inference: the last frames, oldest first
 
     def generate_model_card(
         self,
@@ -173,8 +187,19 @@ class SwinPlusPolicy(PreTrainedPolicy):
         return self.parameters()
 
     def reset(self) -> None:
-        """Start of an episode: forget the `dt` context (the other backbones keep no state)."""
+        """Start of an episode: forget the `dt` context and the queue of past frames."""
         self._context = []
+        self._frames = []
+
+    def stacked_frames(self, frame: Tensor) -> Tensor:
+        """`(B, n_obs_steps, 3, H, W)`: the queued past frames and the current `(B, 3, H, W)`.
+
+        At an episode's start the first frame fills the queue, as lerobot's delta indices repeat an
+        episode's first frame for steps before it in training.
+        """
+        n = self.config.n_obs_steps
+        self._frames = ([*self._frames, frame] if self._frames else [frame] * n)[-n:]
+        return torch.stack(self._frames, 1)
 
     # ---- the dt context -----------------------------------------------------------------------
     def dt_training_inputs(self, batch: dict[str, Tensor]) -> tuple[Tensor, ...]:
@@ -213,10 +238,26 @@ class SwinPlusPolicy(PreTrainedPolicy):
         return torch.stack(frames, 1), returns, torch.stack(actions, 1), pad
 
     def model_inputs(self, batch: dict[str, Tensor]) -> tuple[Tensor, ...]:
-        """The backbone's inputs from a training batch: the image, or dt's context tuple."""
+        """The backbone's inputs from a training batch: the image, or dt's context tuple.
+
+        With `n_obs_steps` > 1 the image arrives as `(B, T, 3, H, W)` and becomes `(B, T * 3, H, W)`.
+        """
         if self.config.backbone == "dt":
             return self.dt_training_inputs(batch)
-        return (batch[self.config.image_key],)
+        return (self.image_input(batch[self.config.image_key]),)
+
+    def image_input(self, image: Tensor) -> Tensor:
+        """`(B, 3, H, W)` or `(B, T, 3, H, W)` -> the image backbones' `(B, T * 3, H, W)` input."""
+        expected = self.config.in_channels * self.config.n_obs_steps
+        x = image.flatten(1, 2) if image.dim() == 5 else image
+        if x.dim() != 4 or x.shape[1] != expected or tuple(x.shape[-2:]) != tuple(self.config.input_size):
+            raise ValueError(
+                f"swinplus expects its preprocessor's output, (B, {self.config.n_obs_steps}, "
+                f"{self.config.in_channels}, {self.config.input_size[0]}, {self.config.input_size[1]}) "
+                f"or (B, {expected}, ...), got {tuple(image.shape)}; build the preprocessor with "
+                "make_pre_post_processors(policy.config, pretrained_path=CKPT)"
+            )
+        return x
 
     def head_logits(self, batch: dict[str, Tensor]) -> list[Tensor]:
         """Logits of every head, `num_block_outputs` tensors of shape `(B, K)` (training batches)."""
@@ -260,18 +301,30 @@ class SwinPlusPolicy(PreTrainedPolicy):
         return self.select_action(batch)[:, None]
 
     @torch.no_grad()
-    def select_action(self, batch: dict[str, Tensor], **kwargs: Any) -> Tensor:
-        """`(B, 1)` int64 class indices (argmax of `config.inference_head`'s logits).
+    def action_logits(self, batch: dict[str, Tensor]) -> Tensor:
+        """`(B, K)` logits of `config.inference_head` for the current frame of a game.
 
-        `batch[image]` is the current preprocessed frame `(B, 3, H, W)`; `dt` adds it and the
-        chosen action to its episode context (cleared by `reset`).
+        `batch[image]` is the current preprocessed frame `(B, 3, H, W)`. With `n_obs_steps` > 1 the
+        frame joins the queue of past frames (cleared by `reset`); `dt` reads its episode context,
+        which `select_action` extends.
         """
         frame = batch[self.config.image_key]
         if self.config.backbone == "dt":
             logits = self.model(*self.dt_inference_inputs(frame))
+        elif self.config.n_obs_steps > 1:
+            logits = self.model(self.image_input(self.stacked_frames(frame)))
         else:
-            logits = self.model(frame)
-        action = combine_heads(logits, self.config.inference_head).argmax(-1)
+            logits = self.model(self.image_input(frame))
+        return combine_heads(logits, self.config.inference_head)
+
+    @torch.no_grad()
+    def select_action(self, batch: dict[str, Tensor], **kwargs: Any) -> Tensor:
+        """`(B, 1)` int64 class indices: the argmax of `action_logits`.
+
+        `dt` adds the frame and the chosen action to its episode context (cleared by `reset`).
+        """
+        action = self.action_logits(batch).argmax(-1)
         if self.config.backbone == "dt":
+            frame = batch[self.config.image_key]
             self._context = [*self._context[-(self.config.dt_context - 1) :], (frame, action)]
         return action[:, None]

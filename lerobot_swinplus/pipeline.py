@@ -1,15 +1,24 @@
-"""The main job: demonstrations -> AGC layout -> LeRobot dataset -> lerobot-train -> lerobot-eval -> report.
+"""The main job: expert demonstrations -> LeRobot dataset -> lerobot-train -> DAgger rounds ->
+lerobot-eval -> report.
 
-Every stage runs the project's real command-line entry points (`agc-record`, `agc-to-lerobot`,
-`lerobot-train`, `lerobot-eval`) as subprocesses, so the job exercises exactly what a user runs.
-
-    swinplus-pipeline --output runs/main                  # default size, ~20 min on 2 CPU cores
-    swinplus-pipeline --output runs/paper --scale paper   # the paper's 9,216 frames x 100 epochs
+    swinplus-pipeline --output runs/main                  # default recipe, ~25 min on 2 CPU cores
+    swinplus-pipeline --output runs/long --scale long     # the longer budget, ~2 h
+    swinplus-pipeline --output runs/paper --scale paper   # Table 3: one frame, 9,216 frames, 100 epochs
     swinplus-pipeline --output runs/agc --agc-root AGC    # the real AGC release instead of recording
 
-The report (`<output>/report.md`, with `curves.png` and `scores.png`) holds the training curves,
-the held-out accuracy of every head and a score table of the trained policy, a random agent and
-the expert, all played with the same protocol and the same per-episode seeds.
+Stages, each a real console script with its log in `<output>/logs/`:
+
+1. record: `agc-record` plays the expert (with exploration noise) for the training episodes, and one
+   more episode, apart, for the held-out accuracy;
+2. convert: `agc-to-lerobot`, frozen-board decisions dropped;
+3. train: `lerobot-train --policy.type=swinplus` (behaviour cloning, round 0);
+4. DAgger rounds (`--dagger-rounds N`): `agc-record --policy <latest checkpoint> --beta B` appends
+   episodes the policy plays, labelled by the expert; the whole root is converted again and training
+   continues from the latest checkpoint (`lerobot-train --policy.path`);
+5. held-out accuracy of every head on the held-out episode;
+6. play: `lerobot-eval --env.type=atari` on seeds 1000.. and, on the other core meanwhile, the random
+   agent and the expert on the same seeds;
+7. report: `<output>/report.md` (+ `report.json`, `curves.png`, `scores.png`).
 """
 
 from __future__ import annotations
@@ -19,454 +28,543 @@ import json
 import logging
 import math
 import os
-import re
+import platform
 import shutil
-import subprocess
 import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
-import numpy as np
-from tqdm import tqdm
-
-from .expert import play_expert_episode, play_random_episode
+from .report import plot_curves, plot_scores, write_report
+from .stages import (
+    REPO_ID,
+    baseline_scores,
+    bin_path,
+    checkpoint_of,
+    dataset_size,
+    eval_command,
+    eval_scores,
+    finish,
+    parse_train_log,
+    run,
+    score_stats,
+    start,
+    train_command,
+)
 
 logger = logging.getLogger("swinplus-pipeline")
 
-REPO_ID = "local/mspacman"
-EVAL_SPLIT = 0.1
+GAME = "mspacman"
+# The held-out episode's seed and no-op phase: no training episode uses that phase, so no held-out
+# frame can be a training frame (see `noop_frames_for`).
+HELDOUT_SEED = 500
+HELDOUT_PHASE = 3
+TRAIN_PHASES = (0, 1, 2)
+# An AGC release has no separately recorded held-out episode: lerobot-train holds out this share.
+AGC_EVAL_SPLIT = 0.1
+# Round r of DAgger records with seeds DAGGER_SEED + 100 r + i.
+DAGGER_SEED = 10_000
 
 
-@dataclass
-class Scale:
-    """How big a run is: demonstrations to record (or frames to take) and the training budget."""
+@dataclass(frozen=True)
+class Recipe:
+    """How a run is made: demonstrations, exploration, the policy, the training budget, DAgger."""
 
-    episodes: int  # expert episodes to record
-    epochs: float
+    description: str
+    episodes: int  # expert episodes to record for training
+    epochs: float  # round 0: passes over the expert frames (unless `steps` is set)
+    policy_args: tuple[str, ...] = ()
+    noise: float = 0.0  # probability of a random press while recording (labels stay the expert's)
     batch_size: int = 16
     record_max_steps: int | None = None  # cap on decisions per recorded episode (None: to game over)
+    dagger_rounds: int = 0
+    dagger_episodes: int = 8  # episodes recorded per round
+    dagger_beta: float = 0.0  # probability that the expert presses in a DAgger episode
+    dagger_steps: int = 1000  # training steps per round, on the whole (aggregated) data
+    workers: int = 2  # recording processes
+    noop_max: int | None = None  # agc-record's longest no-op start (None: its default)
+    keep_frozen: bool = False  # label frozen boards with the held press instead of NOOP (an ablation)
+    steps: int | None = None  # round-0 training steps; fixes the budget whatever the frames recorded
 
+    def __post_init__(self) -> None:
+        for name in ("episodes", "batch_size", "workers", "dagger_episodes", "dagger_steps"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"`{name}` must be >= 1, got {getattr(self, name)}")
+        if self.epochs <= 0:
+            raise ValueError(f"`epochs` must be > 0, got {self.epochs}")
+        if self.steps is not None and self.steps < 1:
+            raise ValueError(f"`steps` must be >= 1, got {self.steps}")
+        if self.dagger_rounds < 0:
+            raise ValueError(f"`dagger_rounds` must be >= 0, got {self.dagger_rounds}")
+        if not (0.0 <= self.noise <= 1.0 and 0.0 <= self.dagger_beta <= 1.0):
+            raise ValueError(f"noise and dagger_beta must be in [0, 1], got {self.noise}, {self.dagger_beta}")
+
+
+# The measured recipe (docs/quality.md): no per-token LayerNorm, two frames.
+PLAYING_POLICY = ("--policy.token_norm=none", "--policy.n_obs_steps=2")
 
 SCALES = {
-    # Sized to finish within 20 minutes on a 2-core CPU (see docs/main_job.md for the timing).
-    "default": Scale(episodes=4, epochs=3.0),
-    # Table 3 / section 4.1: 9,216 frames (8 episodes cut at 1,152 decisions; 90 % train), 100 epochs,
-    # batch 16.
-    "paper": Scale(episodes=8, epochs=100.0, record_max_steps=1152),
-    # For the tests: seconds, not minutes.
-    "tiny": Scale(episodes=2, epochs=1.0, batch_size=8, record_max_steps=40),
+    "default": Recipe(
+        "the best recipe measured for a 25-minute budget on 2 CPU cores (docs/quality.md)",
+        episodes=32,
+        epochs=1.0,
+        policy_args=PLAYING_POLICY,
+        noise=0.1,
+        dagger_rounds=1,
+        dagger_episodes=8,
+        dagger_steps=1000,
+    ),
+    "long": Recipe(
+        "the same recipe with a 2-hour budget: more demonstrations, epochs and DAgger rounds",
+        episodes=48,
+        epochs=2.0,
+        policy_args=PLAYING_POLICY,
+        noise=0.1,
+        dagger_rounds=3,
+        dagger_episodes=16,
+    ),
+    # Table 3 / section 4.1: one frame, 9,216 frames (8 episodes cut at 1,152 decisions), 100 epochs.
+    "paper": Recipe(
+        "the paper's Table 3 configuration and data size (one frame, LayerNorm, no DAgger)",
+        episodes=8,
+        epochs=100.0,
+        record_max_steps=1152,
+    ),
+    # For the tests: seconds, not minutes (the intro takes ~60 frozen decisions).
+    "tiny": Recipe(
+        "a miniature of the default recipe for the tests",
+        episodes=2,
+        epochs=1.0,
+        policy_args=PLAYING_POLICY,
+        noise=0.1,
+        batch_size=8,
+        record_max_steps=100,
+        dagger_rounds=1,
+        dagger_episodes=1,
+        dagger_steps=3,
+        workers=1,
+    ),
 }
 
 
-def bin_path(name: str) -> str:
-    """A console script of this environment (next to the running interpreter), else from PATH."""
-    local = Path(sys.executable).parent / name
-    return str(local) if local.exists() else name
+@dataclass
+class Job:
+    """The run folder and what the stages leave there."""
+
+    out: Path
+    recipe: Recipe
+    args: argparse.Namespace
+    timings: dict[str, float] = field(default_factory=dict)
+    rounds: list[dict] = field(default_factory=list)
+    curves: list[dict] = field(default_factory=list)
+
+    @property
+    def logs(self) -> Path:
+        return self.out / "logs"
+
+    @property
+    def demos(self) -> Path:
+        return Path(self.args.agc_root) if self.args.agc_root else self.out / "demos"
+
+    @property
+    def heldout_demos(self) -> Path:
+        return self.out / "heldout"
+
+    @property
+    def heldout_dataset(self) -> Path:
+        return self.out / "heldout_dataset"
+
+    def dataset(self, r: int) -> Path:
+        return self.out / "data" / f"round{r}"
+
+    def train_dir(self, r: int) -> Path:
+        return self.out / "train" / f"round{r}"
+
+    def timed(self, name: str, t0: float) -> None:
+        self.timings[f"{name}_s"] = self.timings.get(f"{name}_s", 0.0) + time.perf_counter() - t0
 
 
-def stage_env(threads: int | None = None) -> dict[str, str]:
-    env = {**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled"}
-    if threads:
-        env["OMP_NUM_THREADS"] = env["MKL_NUM_THREADS"] = str(threads)
-    return env
-
-
-def start(cmd: list[str], log_file: Path, threads: int | None = None) -> subprocess.Popen:
-    """Start a stage in the background, its output going to `log_file`."""
-    logger.info("$ %s", " ".join(cmd))
-    with open(log_file, "w") as f:
-        return subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT, text=True, env=stage_env(threads))
-
-
-def finish(proc: subprocess.Popen, log_file: Path) -> str:
-    """Wait for a stage; fail with the tail of its log on error."""
-    code = proc.wait()
-    text = log_file.read_text()
-    if code != 0:
-        raise SystemExit(f"stage failed ({code}): {' '.join(proc.args)}\n--- {log_file} ---\n{text[-4000:]}")
-    return text
-
-
-def run(cmd: list[str], log_file: Path, threads: int | None = None) -> str:
-    return finish(start(cmd, log_file, threads), log_file)
-
-
-def train_command(
-    dataset: Path,
-    repo_id: str,
-    out: Path,
-    steps: int,
-    batch_size: int,
-    seed: int,
-    log_freq: int,
-    *policy_args: str,
-) -> list[str]:
-    """`lerobot-train --policy.type=swinplus` with the project's split (`EVAL_SPLIT` of episodes
-    held out), one loader worker and one checkpoint at the end."""
+def record_command(root: Path, episodes: int, seed: int, recipe: Recipe, *extra: str) -> list[str]:
+    cap = ["--max-steps", str(recipe.record_max_steps)] if recipe.record_max_steps else []
+    if recipe.noop_max is not None:
+        cap += ["--noop-max", str(recipe.noop_max)]
+    if recipe.keep_frozen:
+        cap += ["--keep-frozen"]
     return [
-        bin_path("lerobot-train"),
-        "--policy.type=swinplus",
-        *policy_args,
-        f"--dataset.repo_id={repo_id}",
-        f"--dataset.root={dataset}",
-        f"--dataset.eval_split={EVAL_SPLIT}",
-        "--policy.device=cpu",
-        f"--output_dir={out}",
-        f"--steps={steps}",
-        f"--batch_size={batch_size}",
-        "--num_workers=1",
-        f"--log_freq={log_freq}",
-        f"--save_freq={steps}",
-        f"--seed={seed}",
-    ]
-
-
-def eval_command(
-    ckpt: Path, eval_dir: Path, episodes: int, seed: int, max_episode_steps: int | None = None
-) -> list[str]:
-    """`lerobot-eval` with the project's game protocol: Ms. Pac-Man through `--env.type=atari`,
-    one env, episode i reset with seed `seed + i`, full games unless `max_episode_steps`."""
-    cap = [f"--env.max_episode_steps={max_episode_steps}"] if max_episode_steps else []
-    return [
-        bin_path("lerobot-eval"),
-        f"--policy.path={ckpt}",
-        "--env.type=atari",
-        "--env.task=MsPacman-v5",
-        f"--eval.n_episodes={episodes}",
-        "--eval.batch_size=1",
-        "--policy.device=cpu",
-        f"--output_dir={eval_dir}",
-        f"--seed={seed}",
+        bin_path("agc-record"),
+        "--game",
+        GAME,
+        "--episodes",
+        str(episodes),
+        "--output",
+        str(root),
+        "--seed",
+        str(seed),
+        "--workers",
+        str(recipe.workers),
+        "--no-progress",
         *cap,
+        *extra,
     ]
 
 
-def eval_scores(eval_dir: Path) -> list[float]:
-    """Per-episode game scores of a lerobot-eval run (0.6.1: `per_task[0].metrics.sum_rewards[i]`)."""
-    info = json.loads((eval_dir / "eval_info.json").read_text())
-    return [float(r) for r in info["per_task"][0]["metrics"]["sum_rewards"]]
+def convert_command(root: Path, dataset: Path, fps: int | None) -> list[str]:
+    fps_args = ["--fps", str(fps)] if fps else []
+    return [bin_path("agc-to-lerobot"), str(root), "--game", GAME, "--output", str(dataset)] + [
+        "--repo-id",
+        REPO_ID,
+        *fps_args,
+    ]
 
 
-_METRIC = re.compile(r"(\w+):(-?[0-9.]+(?:e-?\d+)?)\b")
+def read_record_summary(log_text: str) -> dict:
+    """The last line `agc-record` prints: scores, frames and who acted over the episodes it recorded."""
+    return json.loads(log_text.strip().splitlines()[-1])
 
 
-def parse_train_log(text: str, log_freq: int) -> list[dict[str, float]]:
-    """The metrics of every `step:` line lerobot-train logs (loss, loss_h*, acc_h*, acc)."""
-    rows = []
-    for line in text.splitlines():
-        if " step:" not in line or "loss_h0:" not in line:
-            continue
-        metrics = {k: float(v) for k, v in _METRIC.findall(line.split(" step:", 1)[1]) if k != "smpl"}
-        metrics["step"] = float(log_freq * (len(rows) + 1))  # lerobot prints the step as "1K"
-        rows.append(metrics)
-    return rows
+def record_stage(job: Job) -> dict:
+    """The expert's training episodes (noise, training phases) and the held-out episode, side by side."""
+    t0 = time.perf_counter()
+    rec = job.recipe
+    phases = ["--noop-phases", ",".join(map(str, TRAIN_PHASES))]
+    train = start(
+        record_command(
+            job.demos, rec.episodes, job.args.record_seed, rec, "--noise", str(rec.noise), *phases
+        ),
+        job.logs / "record.log",
+        threads=1,
+    )
+    # The held-out episode is always plain expert play in its own phase, whatever the ablation.
+    held_recipe = replace(rec, workers=1, noop_max=None, keep_frozen=False)
+    held_log = job.logs / "record_heldout.log"
+    held = start(
+        record_command(job.heldout_demos, 1, HELDOUT_SEED, held_recipe, "--noop-phases", str(HELDOUT_PHASE)),
+        held_log,
+        threads=1,
+    )
+    summary = read_record_summary(finish(train, job.logs / "record.log"))
+    read_record_summary(finish(held, held_log))
+    job.timed("record", t0)
+    return summary
 
 
-def plot_curves(rows: list[dict[str, float]], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    steps = [r["step"] for r in rows]
-    heads = sorted({k[len("loss_h") :] for r in rows for k in r if k.startswith("loss_h")}, key=int)
-    fig, (ax_l, ax_a) = plt.subplots(1, 2, figsize=(12, 4.5))
-    ax_l.plot(steps, [r["loss"] for r in rows], "k-", lw=2, label="total (Eq. 6)")
-    for h in heads:
-        ax_l.plot(steps, [r[f"loss_h{h}"] for r in rows], lw=1, label=f"head {h}")
-        ax_a.plot(steps, [r[f"acc_h{h}"] for r in rows], lw=1, label=f"head {h}")
-    ax_a.plot(steps, [r["acc"] for r in rows], "k-", lw=2, label="selected head(s)")
-    ax_l.set(xlabel="step", ylabel="cross-entropy", title="training loss")
-    ax_a.set(xlabel="step", ylabel="accuracy", title="training accuracy (per batch window)", ylim=(0, 1))
-    for ax in (ax_l, ax_a):
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+def convert_stage(job: Job, root: Path, dataset: Path, name: str) -> dict:
+    t0 = time.perf_counter()
+    fps = None if job.args.agc_root and root == job.demos else 15  # one row per 4-frame decision
+    run(convert_command(root, dataset, fps), job.logs / f"convert_{name}.log")
+    job.timed("convert", t0)
+    return dataset_size(dataset)
 
 
-def plot_scores(scores: dict[str, list[float]], path: Path) -> None:
-    import matplotlib
+def train_stage(job: Job, r: int, steps: int, init: Path | None, eval_split: float = 0.0) -> Path:
+    """Round r of training: a new policy (r = 0) or continued from `init`; returns its checkpoint.
+    `eval_split` holds out lerobot-train's share of episodes (for an AGC release)."""
+    t0 = time.perf_counter()
+    log_freq = max(1, steps // 25)
+    text = run(
+        train_command(
+            job.dataset(r),
+            job.train_dir(r),
+            steps,
+            job.recipe.batch_size,
+            job.args.train_seed + r,
+            log_freq,
+            job.recipe.policy_args,
+            init=init,
+            eval_split=eval_split,
+        ),
+        job.logs / f"train_round{r}.log",
+    )
+    first = int(job.curves[-1]["step"]) if job.curves else 0
+    job.curves += parse_train_log(text, log_freq, first_step=first)
+    job.timed("train", t0)
+    job.rounds[-1]["train_s"] = time.perf_counter() - t0
+    return checkpoint_of(job.train_dir(r))
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7, 4))
-    ax.boxplot(list(scores.values()), tick_labels=list(scores.keys()), showmeans=True)
-    for i, vals in enumerate(scores.values(), start=1):
-        ax.scatter(
-            np.full(len(vals), i) + np.random.default_rng(i).uniform(-0.1, 0.1, len(vals)),
-            vals,
-            s=8,
-            alpha=0.5,
-        )
-    ax.set(ylabel="game score", title="Ms. Pac-Man score per episode (same seeds)")
-    ax.grid(alpha=0.3, axis="y")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+def dagger_stage(job: Job, r: int, ckpt: Path) -> dict:
+    """Record round r: the checkpoint plays (the expert with probability beta), the expert labels."""
+    t0 = time.perf_counter()
+    rec = job.recipe
+    cmd = record_command(job.demos, rec.dagger_episodes, DAGGER_SEED + 100 * r, rec)
+    cmd += [
+        "--policy",
+        str(ckpt),
+        "--beta",
+        str(rec.dagger_beta),
+        "--noop-phases",
+        ",".join(map(str, TRAIN_PHASES)),
+    ]
+    summary = read_record_summary(run(cmd, job.logs / f"dagger_round{r}.log", threads=1))
+    job.timed("dagger_record", t0)
+    return summary
 
 
-def score_stats(scores: list[float]) -> dict[str, float]:
-    a = np.asarray(scores, dtype=float)
+def steps_for(frames: int, epochs: float, batch_size: int) -> int:
+    return max(1, math.ceil(epochs * frames / batch_size))
+
+
+def evaluate_stage(job: Job, ckpt: Path) -> dict[str, list[float]]:
+    """lerobot-eval on the evaluation seeds; the random agent and the expert meanwhile, same seeds."""
+    t0 = time.perf_counter()
+    args = job.args
+    eval_dir = job.out / "eval"
+    proc = start(
+        eval_command(
+            ckpt, eval_dir, args.eval_episodes, args.seed, args.max_episode_steps, args.eval_batch_size
+        ),
+        job.logs / "eval.log",
+        threads=1,  # the baselines use the other core
+    )
+    seeds = [args.seed + i for i in range(args.eval_episodes)]
+    env_kwargs = {"max_episode_steps": args.max_episode_steps} if args.max_episode_steps else {}
+    random_scores = baseline_scores("random", seeds, env_kwargs, progress=False)
+    expert_seeds = seeds[: args.expert_episodes] if args.expert_episodes else seeds
+    expert_scores = baseline_scores("expert", expert_seeds, env_kwargs, progress=False)
+    finish(proc, job.logs / "eval.log")
+    job.timed("eval", t0)
+    return {"policy": eval_scores(eval_dir), "random": random_scores, "expert": expert_scores}
+
+
+def data_facts(job: Job, expert: dict) -> dict:
+    """What the report says about the data: sizes, frozen frames, how much episodes repeat."""
+    from dataset_tools.agc_overlap import max_common_prefix, repeated_screens
+    from dataset_tools.agc_record import existing_ids
+
+    held = dataset_size(job.heldout_dataset)
+    repeated, _ = repeated_screens(job.heldout_demos, job.demos, GAME)
     return {
-        "mean": float(a.mean()),
-        "std": float(a.std()),
-        "min": float(a.min()),
-        "max": float(a.max()),
-        "n": len(a),
+        "source": (
+            f"AGC release at {job.args.agc_root}"
+            if job.args.agc_root
+            else f"agc-record: {job.recipe.episodes} expert episodes (seeds {job.args.record_seed}..), "
+            f"frameskip 4, sticky 0.25"
+        ),
+        "expert_episodes": expert["episodes"],
+        "expert_mean_score": expert["mean_score"],
+        "expert_decisions": expert["decisions"],
+        "expert_frozen": expert["frozen"],
+        "expert_frames": expert["training_frames"],
+        "max_common_prefix": max_common_prefix(job.demos, GAME, existing_ids(job.demos, GAME)),
+        "heldout_frames": held["frames"],
+        "heldout_episodes": held["episodes"],
+        "heldout_seed": HELDOUT_SEED,
+        "heldout_phase": HELDOUT_PHASE,
+        "heldout_repeated": repeated,
     }
 
 
-def baseline_scores(agent: str, seeds: list[int], env_kwargs: dict) -> list[float]:
-    """Play `agent` ("random" or "expert") once per seed with the evaluation protocol."""
-    play = play_expert_episode if agent == "expert" else play_random_episode
-    return [
-        float(play(seed=s, **env_kwargs)["score"]) for s in tqdm(seeds, desc=f"{agent} agent", unit="episode")
-    ]
+def _heldout_episodes(dataset: Path, split: float) -> list[int]:
+    from lerobot.datasets import LeRobotDatasetMetadata
+
+    from .validation import heldout_episodes
+
+    return heldout_episodes(LeRobotDatasetMetadata(REPO_ID, root=dataset), split)
 
 
-def write_report(out: Path, info: dict) -> Path:
-    lines = [
-        "# swinplus main job report",
-        "",
-        f"Command: `{info['command']}`",
-        f"Machine: {info['machine']}; total time {info['timings']['total_s'] / 60:.1f} min.",
-        "",
-        "## Data",
-        f"- source: {info['source']}",
-        f"- dataset: {info['dataset']['frames']} frames in {info['dataset']['episodes']} episodes "
-        f"({info['dataset']['fps']} fps), held-out split {EVAL_SPLIT} of episodes",
-        f"- training: {info['train']['steps']} steps x batch {info['train']['batch_size']} "
-        f"(~{info['train']['epochs']:.1f} epochs over the training frames)",
-        "",
-        "## Training curves",
-        "",
-        "![training curves](curves.png)",
-        "",
-        f"Last logged window: loss {info['train']['last']['loss']:.3f}, "
-        f"training accuracy of the selected head(s) {info['train']['last']['acc']:.3f}.",
-        "",
-        "## Held-out accuracy",
-        "",
-        f"{info['heldout']['frames']} frames of episodes {info['heldout']['episodes']}.",
-        "",
-        "| head | "
-        + " | ".join(info["heldout"]["heads"])
-        + " | mean of heads | selected (`"
-        + info["heldout"]["inference_head"]
-        + "`) |",
-        "|---" * (len(info["heldout"]["heads"]) + 3) + "|",
-        "| accuracy | "
-        + " | ".join(f"{v:.3f}" for v in info["heldout"]["heads"].values())
-        + f" | {info['heldout']['mean']:.3f} | {info['heldout']['selected']:.3f} |",
-        "",
-        "## Game score",
-        "",
-        f"Protocol: {info['protocol']}.",
-        "",
-        "| agent | episodes | mean | std | min | max |",
-        "|---|---|---|---|---|---|",
-    ]
-    for name, st in info["scores"].items():
-        lines.append(
-            f"| {name} | {st['n']} | {st['mean']:.1f} | {st['std']:.1f} | {st['min']:.0f} | {st['max']:.0f} |"
-        )
-    lines += [
-        "",
-        "![scores](scores.png)",
-        "",
-        "Per-episode scores (seed: policy / random / expert):",
-        "",
-    ]
-    per = info["per_episode"]
-    for i, seed in enumerate(per["seeds"]):
-        row = " / ".join(
-            f"{per[k][i]:.0f}" if i < len(per[k]) else "-" for k in ("policy", "random", "expert")
-        )
-        lines.append(f"- {seed}: {row}")
-    lines += [
-        "",
-        "Reference: best published behaviour cloning on human AGC data 773.8 (Kanervisto et al. 2020).",
-        "",
-    ]
-    path = out / "report.md"
-    path.write_text("\n".join(lines))
-    (out / "report.json").write_text(json.dumps(info, indent=2))
-    return path
+def _train_frames(dataset: Path, split: float) -> int:
+    from lerobot.datasets import LeRobotDatasetMetadata
+
+    meta = LeRobotDatasetMetadata(REPO_ID, root=dataset)
+    held = set(_heldout_episodes(dataset, split))
+    return sum(n for e, n in enumerate(meta.episodes["length"]) if e not in held)
 
 
-def dataset_size(root: Path) -> dict:
-    info = json.loads((root / "meta" / "info.json").read_text())
-    return {"frames": info["total_frames"], "episodes": info["total_episodes"], "fps": info["fps"]}
+def agc_facts(job: Job, split: float) -> dict:
+    """The report's data section for a converted AGC release (lerobot-train's split holds out)."""
+    size = dataset_size(job.dataset(0))
+    held = _heldout_episodes(job.dataset(0), split)
+    return {
+        "source": f"AGC release at {job.args.agc_root}",
+        "expert_episodes": size["episodes"],
+        "expert_mean_score": float("nan"),
+        "expert_decisions": size["frames"],
+        "expert_frozen": 0,
+        "expert_frames": size["frames"],
+        "max_common_prefix": "not measured",
+        "heldout_frames": sum(_lengths(job.dataset(0))[e] for e in held),
+        "heldout_episodes": len(held),
+        "heldout_seed": "-",
+        "heldout_phase": f"lerobot-train's eval_split={split}",
+        "heldout_repeated": "not measured",
+    }
+
+
+def _lengths(dataset: Path) -> list[int]:
+    from lerobot.datasets import LeRobotDatasetMetadata
+
+    return list(LeRobotDatasetMetadata(REPO_ID, root=dataset).episodes["length"])
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="swinplus-pipeline", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    p.add_argument("--output", type=Path, default=Path("runs/main"), help="run folder (refused if not empty)")
+    p.add_argument("--scale", choices=sorted(SCALES), default="default", help="the recipe (default: default)")
+    p.add_argument(
+        "--agc-root", type=Path, help="convert this AGC release instead of recording demonstrations"
+    )
+    p.add_argument("--episodes", type=int, help="expert episodes to record (overrides the scale)")
+    p.add_argument("--epochs", type=float, help="round-0 training epochs (overrides the scale's steps)")
+    p.add_argument("--steps", type=int, help="round-0 training steps (overrides epochs)")
+    p.add_argument("--dagger-rounds", type=int, help="DAgger rounds after round 0 (overrides the scale)")
+    p.add_argument("--dagger-episodes", type=int, help="episodes recorded per DAgger round")
+    p.add_argument("--dagger-steps", type=int, help="training steps per DAgger round (overrides the scale)")
+    p.add_argument("--eval-episodes", type=int, default=30)
+    p.add_argument("--eval-batch-size", type=int, default=30, help="lerobot-eval's --eval.batch_size")
+    p.add_argument("--expert-episodes", type=int, help="expert baseline episodes (default: all eval seeds)")
+    p.add_argument(
+        "--max-episode-steps", type=int, help="cap on env steps per eval episode (default: full game)"
+    )
+    p.add_argument("--seed", type=int, default=1000, help="first evaluation seed (lerobot-eval's --seed)")
+    p.add_argument("--record-seed", type=int, default=0)
+    p.add_argument("--train-seed", type=int, default=1000)
+    p.add_argument("--noise", type=float, help="exploration noise while recording (overrides the scale)")
+    p.add_argument("--noop-max", type=int, help="agc-record's longest no-op start (0: no diverse starts)")
+    p.add_argument(
+        "--keep-frozen", action="store_true", help="label frozen boards with the held press (an ablation)"
+    )
+    p.add_argument("--overwrite", action="store_true")
+    p.epilog = (
+        "Any --policy.FIELD=VALUE is passed to lerobot-train for round 0, after the recipe's own policy "
+        "flags (e.g. --policy.n_obs_steps=1 --policy.token_norm=layer for the paper's configuration)."
+    )
+    return p
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    """The job's flags; `--policy.*` flags are collected for lerobot-train, anything else is refused."""
+    args, rest = build_parser().parse_known_args(argv)
+    bad = [a for a in rest if not a.startswith("--policy.") or "=" not in a]
+    if bad:
+        build_parser().error(f"unrecognized arguments: {' '.join(bad)}")
+    args.policy_args = tuple(rest)
+    return args
+
+
+def recipe_from(args: argparse.Namespace) -> Recipe:
+    recipe = SCALES[args.scale]
+    overrides = {
+        "episodes": args.episodes,
+        "epochs": args.epochs,
+        "steps": args.steps,
+        "dagger_rounds": args.dagger_rounds,
+        "dagger_episodes": args.dagger_episodes,
+        "dagger_steps": args.dagger_steps,
+        "noise": args.noise,
+        "noop_max": args.noop_max,
+        "keep_frozen": args.keep_frozen or None,
+    }
+    recipe = replace(recipe, **{k: v for k, v in overrides.items() if v is not None})
+    if args.epochs is not None and args.steps is None:
+        recipe = replace(recipe, steps=None)  # an explicit --epochs beats the scale's fixed steps
+    return replace(recipe, policy_args=merge_policy_args(recipe.policy_args, args.policy_args))
+
+
+def merge_policy_args(base: tuple[str, ...], extra: tuple[str, ...]) -> tuple[str, ...]:
+    """`base` with each `--policy.FIELD=` of `extra` replacing the same field's flag."""
+    merged = {a.split("=", 1)[0]: a for a in base}
+    merged.update({a.split("=", 1)[0]: a for a in extra})
+    return tuple(merged.values())
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    parser.add_argument(
-        "--output", type=Path, default=Path("runs/main"), help="run folder (refused if not empty)"
-    )
-    parser.add_argument("--scale", choices=sorted(SCALES), default="default")
-    parser.add_argument(
-        "--agc-root", type=Path, help="convert this AGC release instead of recording demonstrations"
-    )
-    parser.add_argument("--episodes", type=int, help="expert episodes to record (overrides the scale)")
-    parser.add_argument("--epochs", type=float, help="training epochs (overrides the scale)")
-    parser.add_argument("--steps", type=int, help="training steps (overrides epochs)")
-    parser.add_argument("--eval-episodes", type=int, default=30)
-    parser.add_argument(
-        "--expert-episodes", type=int, help="expert baseline episodes (default: all eval seeds)"
-    )
-    parser.add_argument(
-        "--max-episode-steps", type=int, help="cap on env steps per eval episode (default: full game)"
-    )
-    parser.add_argument(
-        "--seed", type=int, default=1000, help="first evaluation seed (lerobot-eval's --seed)"
-    )
-    parser.add_argument("--record-seed", type=int, default=0)
-    parser.add_argument("--overwrite", action="store_true")
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s", datefmt="%H:%M:%S")
-
-    scale = SCALES[args.scale]
+    args = parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s", datefmt="%H:%M:%S", force=True)
+    try:
+        recipe = recipe_from(args)
+    except ValueError as e:
+        raise SystemExit(f"swinplus-pipeline: error: {e}") from None
+    if args.agc_root and args.dagger_rounds:
+        raise SystemExit(
+            "swinplus-pipeline: error: --dagger-rounds needs recorded demonstrations, not --agc-root"
+        )
+    if args.agc_root:
+        recipe = replace(recipe, dagger_rounds=0)
     out: Path = args.output.resolve()
     if out.exists() and any(out.iterdir()):
         if not args.overwrite:
             raise SystemExit(f"error: {out} is not empty (pass --overwrite to replace it)")
         shutil.rmtree(out)
-    out.mkdir(parents=True, exist_ok=True)
-    logs = out / "logs"
-    logs.mkdir()
-    timings: dict[str, float] = {}
+    job = Job(out, recipe, args)
+    job.logs.mkdir(parents=True)
     t_start = time.perf_counter()
 
-    # 1. Demonstrations in the AGC layout.
-    t = time.perf_counter()
+    # 1-3. Expert demonstrations (or a real AGC release), converted, behaviour cloning.
     if args.agc_root:
-        agc_root, source = args.agc_root, f"AGC release at {args.agc_root}"
-        fps_args: list[str] = []
+        size = convert_stage(job, job.demos, job.dataset(0), "round0")
+        expert = None
     else:
-        agc_root = out / "demos"
-        episodes = args.episodes or scale.episodes
-        cap = ["--max-steps", str(scale.record_max_steps)] if scale.record_max_steps else []
-        record_cmd = [bin_path("agc-record"), "--game", "mspacman", "--episodes", str(episodes)]
-        record_cmd += ["--output", str(agc_root), "--seed", str(args.record_seed), "--no-progress", *cap]
-        run(record_cmd, logs / "record.log")
-        source = f"{episodes} expert episodes recorded by agc-record (seed {args.record_seed}, frameskip 4)"
-        fps_args = ["--fps", "15"]  # one row per 4-frame decision
-    timings["record_s"] = time.perf_counter() - t
+        expert = record_stage(job)
+        convert_stage(job, job.heldout_demos, job.heldout_dataset, "heldout")
+        size = convert_stage(job, job.demos, job.dataset(0), "round0")
+    split = AGC_EVAL_SPLIT if args.agc_root else 0.0
+    train_frames = size["frames"] if not split else _train_frames(job.dataset(0), split)
+    steps = recipe.steps or steps_for(train_frames, recipe.epochs, recipe.batch_size)
+    job.rounds.append({"round": 0, "frames": train_frames, "new_frames": train_frames, "steps": steps})
+    ckpt = train_stage(job, 0, steps, init=None, eval_split=split)
 
-    # 2. Convert.
-    t = time.perf_counter()
-    dataset = out / "dataset"
-    run(
-        [
-            bin_path("agc-to-lerobot"),
-            str(agc_root),
-            "--game",
-            "mspacman",
-            "--output",
-            str(dataset),
-            "--repo-id",
-            REPO_ID,
-            *fps_args,
-        ],
-        logs / "convert.log",
-    )
-    size = dataset_size(dataset)
-    timings["convert_s"] = time.perf_counter() - t
+    # 4. DAgger: the latest policy plays, the expert labels, the data grow, training continues.
+    for r in range(1, recipe.dagger_rounds + 1):
+        played = dagger_stage(job, r, ckpt)
+        prev_frames = size["frames"]
+        size = convert_stage(job, job.demos, job.dataset(r), f"round{r}")
+        new = size["frames"] - prev_frames
+        steps = recipe.dagger_steps
+        job.rounds.append({"round": r, "frames": size["frames"], "new_frames": new, "steps": steps})
+        job.rounds[-1]["played"] = played
+        ckpt = train_stage(job, r, steps, init=ckpt)
 
-    # 3. Train with lerobot-train.
-    t = time.perf_counter()
-    train_frames = size["frames"] * (1 - EVAL_SPLIT)
-    epochs = args.epochs or scale.epochs
-    steps = args.steps or max(1, math.ceil(epochs * train_frames / scale.batch_size))
-    log_freq = max(1, steps // 50)
-    train_dir = out / "train"
-    train_log = run(
-        train_command(dataset, REPO_ID, train_dir, steps, scale.batch_size, 1000, log_freq),
-        logs / "train.log",
-    )
-    curves = parse_train_log(train_log, log_freq)
-    if curves:
-        plot_curves(curves, out / "curves.png")
-    timings["train_s"] = time.perf_counter() - t
-    ckpt = train_dir / "checkpoints" / "last" / "pretrained_model"
+    # 5. Held-out accuracy of every head.
+    t0 = time.perf_counter()
+    from .validation import head_accuracies
 
-    # 4. Held-out accuracy of every head.
-    t = time.perf_counter()
-    from lerobot.datasets import LeRobotDatasetMetadata
+    if args.agc_root:
+        heldout = head_accuracies(ckpt, REPO_ID, job.dataset(0), _heldout_episodes(job.dataset(0), split))
+    else:
+        episodes = list(range(dataset_size(job.heldout_dataset)["episodes"]))
+        heldout = head_accuracies(ckpt, REPO_ID, job.heldout_dataset, episodes)
+    job.timed("heldout", t0)
 
-    from .validation import head_accuracies, heldout_episodes
+    # 6. Play.
+    scores = evaluate_stage(job, ckpt)
+    job.timings["total_s"] = time.perf_counter() - t_start
 
-    heldout = head_accuracies(
-        ckpt, REPO_ID, dataset, heldout_episodes(LeRobotDatasetMetadata(REPO_ID, root=dataset), EVAL_SPLIT)
-    )
-    timings["heldout_s"] = time.perf_counter() - t
-
-    # 5. Play the game with lerobot-eval and, on the other core meanwhile, the baselines on the
-    # same seeds (lerobot-eval resets episode i with --seed + i).
-    t = time.perf_counter()
-    eval_dir = out / "eval"
-    eval_proc = start(
-        eval_command(ckpt, eval_dir, args.eval_episodes, args.seed, args.max_episode_steps),
-        logs / "eval.log",
-        threads=1,  # batch-1 inference gains nothing from a second thread; the baselines use that core
+    # 7. Report.
+    round_starts = [float(sum(r["steps"] for r in job.rounds[:k])) for k in range(1, len(job.rounds))]
+    if job.curves:
+        plot_curves(job.curves, out / "curves.png", round_starts)
+    plot_scores(
+        {"swinplus": scores["policy"], "random": scores["random"], "expert": scores["expert"]},
+        out / "scores.png",
     )
     seeds = [args.seed + i for i in range(args.eval_episodes)]
-    env_kwargs = {"max_episode_steps": args.max_episode_steps} if args.max_episode_steps else {}
-    random_scores = baseline_scores("random", seeds, env_kwargs)
-    expert_seeds = seeds[: args.expert_episodes] if args.expert_episodes else seeds
-    expert_scores = baseline_scores("expert", expert_seeds, env_kwargs)
-    timings["baselines_s"] = time.perf_counter() - t
-    finish(eval_proc, logs / "eval.log")
-    policy_scores = eval_scores(eval_dir)
-    timings["eval_s"] = time.perf_counter() - t
-
-    plot_scores(
-        {"swinplus": policy_scores, "random": random_scores, "expert": expert_scores}, out / "scores.png"
-    )
-    timings["total_s"] = time.perf_counter() - t_start
-
-    import platform
-
     info = {
         "command": " ".join(["swinplus-pipeline", *(argv if argv is not None else sys.argv[1:])]),
-        "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPU cores, Python {platform.python_version()}",
-        "source": source,
-        "scale": {"name": args.scale, **asdict(scale)},
-        "dataset": size,
-        "train": {
-            "steps": steps,
-            "batch_size": scale.batch_size,
-            "epochs": steps * scale.batch_size / train_frames,
-            "last": curves[-1] if curves else {"loss": float("nan"), "acc": float("nan")},
-        },
+        "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPU cores, "
+        f"Python {platform.python_version()}",
+        "recipe": {"name": args.scale, **asdict(recipe)},
+        "data": data_facts(job, expert) if expert else agc_facts(job, split),
+        "rounds": job.rounds,
+        "checkpoint": str(ckpt.relative_to(out)),
         "heldout": heldout,
-        "protocol": "ALE MsPacman-v5 through `lerobot-eval --env.type=atari`: frameskip 4, sticky actions 0.25, "
-        "full action set off, episodes to game over (or the env's max_episode_steps); "
+        "protocol": "ALE MsPacman-v5 through `lerobot-eval --env.type=atari`: frameskip 4, sticky actions "
+        "0.25, episodes to game over (or the env's max_episode_steps); "
         f"seeds {seeds[0]}..{seeds[-1]}, one per episode; random and expert agents use the same env and seeds",
         "scores": {
-            "swinplus": score_stats(policy_scores),
-            "random": score_stats(random_scores),
-            "expert": score_stats(expert_scores),
+            "swinplus": score_stats(scores["policy"]),
+            "random": score_stats(scores["random"]),
+            "expert": score_stats(scores["expert"]),
         },
-        "per_episode": {
-            "seeds": seeds,
-            "policy": policy_scores,
-            "random": random_scores,
-            "expert": expert_scores,
-        },
-        "timings": timings,
-        "curves": curves,
+        "beats_random": sum(p > q for p, q in zip(scores["policy"], scores["random"], strict=False)),
+        "per_episode": {"seeds": seeds, **scores},
+        "timings": job.timings,
+        "curves": job.curves,
     }
     path = write_report(out, info)
     print(path.read_text())
-    logger.info("report: %s (%.1f min)", path, timings["total_s"] / 60)
+    logger.info("report: %s (%.1f min)", path, job.timings["total_s"] / 60)
 
 
 if __name__ == "__main__":

@@ -31,21 +31,23 @@ from pathlib import Path
 
 import numpy as np
 
-from .pipeline import (
-    EVAL_SPLIT,
+from .report import plot_scores
+from .stages import (
     REPO_ID,
     baseline_scores,
     bin_path,
     eval_command,
     eval_scores,
     parse_train_log,
-    plot_scores,
     run,
     score_stats,
     train_command,
 )
 
 logger = logging.getLogger("swinplus-table4")
+
+# lerobot-train's `--dataset.eval_split`: the last 10 % of the episodes are held out.
+EVAL_SPLIT = 0.1
 
 BACKBONES = ("swinplus", "swin", "vit", "dt")
 LABELS = {
@@ -73,13 +75,14 @@ def train_one(args: argparse.Namespace, backbone: str, seed: int, steps: int, ga
     text = run(
         train_command(
             args.dataset_root,
-            args.repo_id,
             run_dir / "train",
             steps,
             args.batch_size,
             seed,
             log_freq,
-            f"--policy.backbone={backbone}",
+            (f"--policy.backbone={backbone}",),
+            repo_id=args.repo_id,
+            eval_split=EVAL_SPLIT,
         ),
         logs / "train.log",
         threads=1,

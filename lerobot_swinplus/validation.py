@@ -38,21 +38,26 @@ def heldout_episodes(meta: LeRobotDatasetMetadata, eval_split: float) -> list[in
 
 
 def episode_context_batches(
-    dataset: LeRobotDataset, delta_indices: dict[str, list[int]], batch_size: int
+    dataset: LeRobotDataset,
+    delta_indices: dict[str, list[int]],
+    batch_size: int,
+    plain_keys: tuple[str, ...] = ("action",),
 ) -> Iterator[dict[str, Any]]:
     """Batches with the same delta-index contexts `LeRobotDataset(delta_timestamps=...)` gives,
     built from each frame read once (lerobot's per-sample delta queries cost ~10 ms per index
     through `datasets`; for `dt` that is ~0.2 s a sample, see docs/performance.md).
 
     A key with deltas `d` at frame t of an episode [s, e) reads frames clamp(t + d, s, e - 1) and
-    gets `<key>_is_pad` = (t + d < s) | (t + d >= e), exactly lerobot's rule. `dataset` must be
+    gets `<key>_is_pad` = (t + d < s) | (t + d >= e), exactly lerobot's rule; `plain_keys` without
+    deltas (the action, when only the image has a context) come as they are. `dataset` must be
     loaded without delta timestamps.
     """
-    columns: dict[str, list[Tensor]] = {key: [] for key in delta_indices}
+    plain = [k for k in plain_keys if k not in delta_indices]
+    columns: dict[str, list[Tensor]] = {key: [] for key in [*delta_indices, *plain]}
     episode = []
     for i in tqdm(range(len(dataset)), desc="reading frames", unit="frame", leave=False):
         item = dataset[i]
-        for key in delta_indices:
+        for key in columns:
             columns[key].append(item[key])
         episode.append(int(item["episode_index"]))
     n = len(episode)
@@ -72,6 +77,8 @@ def episode_context_batches(
             idx = torch.maximum(s, torch.minimum(e - 1, want))
             batch[key] = torch.stack([torch.stack([columns[key][j] for j in row]) for row in idx.tolist()])
             batch[f"{key}_is_pad"] = (want < s) | (want >= e)
+        for key in plain:
+            batch[key] = torch.stack([columns[key][j] for j in t.tolist()])
         for key in ("action", "next.reward"):  # lerobot squeezes these to (B, D) for 1-element features
             if key in batch and batch[key].dim() == 3 and batch[key].shape[-1] == 1:
                 batch[key] = batch[key][..., 0]

@@ -1,22 +1,20 @@
-"""Play Ms. Pac-Man with a trained swinplus checkpoint (argmax of `inference_head`) and print, per
-decision, the chosen action, its softmax and the player's RAM position; or, with `--episodes N`,
-only each episode's score (seeds `--seed + i`, like lerobot-eval).
+"""Play Ms. Pac-Man with a trained swinplus checkpoint (through `PolicyPlayer`, i.e. lerobot-eval's calls)
+and print, per decision, the chosen action, its softmax, the player's RAM position and the lives; or,
+with `--episodes N`, only each episode's score and length (seeds `--seed + i`, like lerobot-eval).
 
     .venv/bin/python scripts/trace_policy.py CKPT/pretrained_model --seed 1000 --steps 200
-    .venv/bin/python scripts/trace_policy.py CKPT/pretrained_model --episodes 5 --sticky 0.25
+    .venv/bin/python scripts/trace_policy.py CKPT/pretrained_model --episodes 5 --sticky 0.25 [--sample]
+
+RAM is read for the printout only; the policy sees the screens.
 """
 
 from __future__ import annotations
 
 import argparse
 
-import torch
-from lerobot.policies.factory import make_pre_post_processors
-
-from lerobot_swinplus import SwinPlusPolicy
 from lerobot_swinplus.envs.atari_env import AtariEnv
 from lerobot_swinplus.expert.mspacman_ram import PLAYER_X, PLAYER_Y
-from lerobot_swinplus.modeling_swinplus import combine_heads
+from lerobot_swinplus.play import PolicyPlayer
 
 
 def main() -> None:
@@ -30,55 +28,41 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, help="play this many full episodes, print only their scores")
     parser.add_argument("--sample", action="store_true", help="sample from the softmax instead of the argmax")
     args = parser.parse_args()
-    torch.set_num_threads(1)
-    policy = SwinPlusPolicy.from_pretrained(args.checkpoint).eval()
-    pre, _ = make_pre_post_processors(policy.config, pretrained_path=args.checkpoint)
-    env = AtariEnv(action_names=policy.config.action_names, repeat_action_probability=args.sticky)
+    player = PolicyPlayer(args.checkpoint, sample=args.sample, seed=args.seed)
+    env = AtariEnv(action_names=player.action_names, repeat_action_probability=args.sticky)
     if args.episodes:
-        scores = [
-            play(policy, pre, env, args.seed + i, None, verbose=False, sample=args.sample)
-            for i in range(args.episodes)
-        ]
-        for i, score in enumerate(scores):
-            print(f"seed {args.seed + i}: {score:.0f}")
+        scores = []
+        for i in range(args.episodes):
+            score, length = play(player, env, args.seed + i, None, verbose=False)
+            scores.append(score)
+            print(f"seed {args.seed + i}: {score:.0f} ({length} decisions)", flush=True)
         print(f"mean {sum(scores) / len(scores):.1f} over {len(scores)} episodes")
     else:
-        play(policy, pre, env, args.seed, args.steps, verbose=True, sample=args.sample)
+        play(player, env, args.seed, args.steps, verbose=True)
 
 
 def play(
-    policy: SwinPlusPolicy,
-    pre,
-    env: AtariEnv,
-    seed: int,
-    steps: int | None,
-    verbose: bool,
-    sample: bool = False,
-) -> float:
-    """One episode (or `steps` decisions); returns the score."""
+    player: PolicyPlayer, env: AtariEnv, seed: int, steps: int | None, verbose: bool
+) -> tuple[float, int]:
+    """One episode (or `steps` decisions); returns the score and the number of decisions."""
     obs, _ = env.reset(seed=seed)
-    rng = torch.Generator().manual_seed(seed)
+    player.reset()
     score, t = 0.0, 0
     while steps is None or t < steps:
-        image = torch.from_numpy(obs["pixels"]).permute(2, 0, 1).float()[None] / 255.0  # (1, 3, 210, 160)
-        with torch.no_grad():
-            logits = combine_heads(
-                policy.head_logits(pre({"observation.image": image})), policy.config.inference_head
-            )
-        probs = logits.softmax(-1)[0]
-        action = int(torch.multinomial(probs, 1, generator=rng)) if sample else int(probs.argmax())
+        action = player(obs["pixels"])
         if verbose:
             ram = env.ale.getRAM()
+            probs = "" if player.last_probs is None else f"p={player.last_probs.round(2)}"
             print(
-                f"{t:5d} {policy.config.action_names[action]:>5} p={probs.numpy().round(2)} "
-                f"x={ram[PLAYER_X]} y={ram[PLAYER_Y]} score={score:.0f}"
+                f"{t:5d} {player.action_names[action]:>5} {probs} x={ram[PLAYER_X]} y={ram[PLAYER_Y]} "
+                f"lives={env.ale.lives()} score={score:.0f}"
             )
         obs, reward, terminated, truncated, _ = env.step(action)
         score += float(reward)
         t += 1
         if terminated or truncated:
             break
-    return score
+    return score, t
 
 
 if __name__ == "__main__":

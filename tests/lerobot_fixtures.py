@@ -105,3 +105,25 @@ def make_config(backbone: str = "swinplus", **kwargs):
         output_features={"action": PolicyFeature(FeatureType.ACTION, (1,))},
         **kwargs,
     )
+
+
+def make_checkpoint(path: Path, seed: int = 0, **config_kwargs) -> Path:
+    """An untrained swinplus `pretrained_model/` folder (config, weights, processors with a background
+    from real frames), as `lerobot-train` writes it, without training. Returns `path`."""
+    import torch
+    from lerobot.policies.factory import make_pre_post_processors
+
+    from lerobot_swinplus import SwinPlusPolicy
+    from lerobot_swinplus.processor_swinplus import compute_background
+
+    torch.manual_seed(seed)
+    config = make_config(**config_kwargs)
+    policy = SwinPlusPolicy(config)
+    pre, post = make_pre_post_processors(config)
+    screens, _, _ = play_frames(16, seed=seed)
+    frames = torch.from_numpy(screens).permute(0, 3, 1, 2).float() / 255.0
+    step = pre.steps[-1]
+    step.background, step.mean, step.std = compute_background(frames)
+    for thing in (policy, pre, post):
+        thing.save_pretrained(path)
+    return Path(path)

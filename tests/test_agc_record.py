@@ -12,13 +12,15 @@ import pytest
 from dataset_tools import agc_record
 from dataset_tools.agc_layout import ALE_ACTION_IDS, PAPER_ACTIONS, screens_dir, trajectory_path
 from dataset_tools.agc_parser import read_trajectory
-from dataset_tools.agc_record import RecordingInterrupted, main, record
+from dataset_tools.agc_record import RecordingInterrupted, main, read_actors, record
 from lerobot_swinplus.envs import AtariEnv
 
 GAME = "mspacman"
-# The game holds still for ~65 decisions after reset; 90 includes real play.
-STEPS = 90
+# The game holds still for ~60 decisions after reset (frozen: NOOP labels); 120 includes real play.
+STEPS = 120
 PAPER_IDS = {ALE_ACTION_IDS[n] for n in PAPER_ACTIONS}
+NOOP = ALE_ACTION_IDS["NOOP"]
+CLASS_OF = {ALE_ACTION_IDS[n]: k for k, n in enumerate(PAPER_ACTIONS)}
 
 
 def _screen(root: Path, traj_id: int, k: int) -> np.ndarray:
@@ -29,7 +31,7 @@ def _screen(root: Path, traj_id: int, k: int) -> np.ndarray:
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[dict]]:
     root = tmp_path_factory.mktemp("demo")
-    return root, record(GAME, 1, root, seed=3, max_steps=STEPS, depth=3, shallow_depth=2, progress=False)
+    return root, record(GAME, 1, root, seed=3, max_steps=STEPS, noise=0.2, progress=False)
 
 
 def test_layout_and_rows(recorded: tuple[Path, list[dict]]) -> None:
@@ -40,52 +42,115 @@ def test_layout_and_rows(recorded: tuple[Path, list[dict]]) -> None:
     assert traj.dialect == "v2" and traj.meta_id == 0
     assert trajectory_path(root, GAME, 0).read_text().splitlines()[1] == "frame,reward,score,terminal,action"
     assert list(traj.frame) == list(range(STEPS + 1))
-    assert set(traj.action[:-1].tolist()) <= PAPER_IDS
-    assert traj.action[-1] == ALE_ACTION_IDS["NOOP"]
+    labels = traj.action[:-1].tolist()
+    assert set(labels) <= PAPER_IDS | {NOOP} and traj.action[-1] == NOOP
+    # The intro is frozen (NOOP), then the expert labels every decision that matters.
+    assert labels[:50] == [NOOP] * 50 and labels[-1] != NOOP
+    assert s["frozen"] == labels.count(NOOP) and 50 <= s["frozen"] < STEPS - 30
+    assert sum(s["labels"].values()) == STEPS and s["labels"]["NOOP"] == s["frozen"]
     # Running score = sum of rewards so far; the final row carries the last decision's reward.
     np.testing.assert_array_equal(traj.score, np.cumsum(traj.reward))
     assert traj.score[-1] == s["score"] and not traj.terminal.any()  # cut by max_steps, not game over
     assert len(list(screens_dir(root, GAME, 0).glob("*.png"))) == STEPS + 1
     assert json.loads((root / agc_record.SUMMARY_FILE).read_text().splitlines()[0]) == s
+    actors, pressed = read_actors(root, GAME, 0)
+    assert len(actors) == STEPS and sum(s["actors"].values()) == STEPS
+    assert set(actors) == {"expert", "noise"} and s["actors"]["noise"] == actors.count("noise")
+    # The expert pressed its own label wherever it acted on a labelled state.
+    assert all(
+        p == a for p, a, who in zip(pressed, labels, actors, strict=True) if who == "expert" and a != NOOP
+    )
 
 
-def test_replaying_the_actions_reproduces_the_screens(recorded: tuple[Path, list[dict]]) -> None:
-    """Screen k is what the expert saw before action k: replaying the actions from the same seed
-    (sticky actions included) must show the same screens."""
-    root, _ = recorded
+def test_replaying_the_pressed_actions_reproduces_the_screens(recorded: tuple[Path, list[dict]]) -> None:
+    """Screen k is the state before decision k: replaying the pressed buttons from the same seed and
+    no-op start (sticky actions included) must show the same screens and rewards."""
+    root, (s,) = recorded
     traj = read_trajectory(trajectory_path(root, GAME, 0))
+    _, pressed = read_actors(root, GAME, 0)
     env = AtariEnv()
-    obs, _ = env.reset(seed=3)
-    class_of = {ALE_ACTION_IDS[n]: k for k, n in enumerate(PAPER_ACTIONS)}
+    env.reset(seed=3)
+    obs = env.idle(s["noop_frames"])
     for k in range(STEPS):
         np.testing.assert_array_equal(_screen(root, 0, k), obs["pixels"], err_msg=f"screen {k}")
-        obs, reward, *_ = env.step(class_of[int(traj.action[k])])
+        obs, reward, *_ = env.step(CLASS_OF[pressed[k]])
         assert reward == traj.reward[k + 1]
     np.testing.assert_array_equal(_screen(root, 0, STEPS), obs["pixels"])
     env.close()
 
 
-def test_agc_to_lerobot_reads_it(recorded: tuple[Path, list[dict]], tmp_path: Path) -> None:
+def test_agc_to_lerobot_keeps_the_labelled_decisions(
+    recorded: tuple[Path, list[dict]], tmp_path: Path
+) -> None:
+    """Frozen decisions (NOOP) are dropped and counted; every other decision is one frame whose action
+    is the expert's label and whose image is the recorded screen."""
     from lerobot.datasets import LeRobotDataset
 
     from dataset_tools.agc_to_lerobot import convert
 
-    root, _ = recorded
+    root, (s,) = recorded
     out = tmp_path / "lerobot"
-    convert(root, GAME, out, fps=15, workers=1)
+    summary = convert(root, GAME, out, fps=15, workers=1)
     ds = LeRobotDataset("local/agc_mspacman", root=out)
     traj = read_trajectory(trajectory_path(root, GAME, 0))
-    assert ds.num_frames == STEPS  # the final NOOP row is not a training frame
-    class_of = {ALE_ACTION_IDS[n]: k for k, n in enumerate(PAPER_ACTIONS)}
-    for k in (0, STEPS // 2, STEPS - 1):
-        item = ds[k]
-        assert int(item["action"].reshape(-1)[0]) == class_of[int(traj.action[k])]
-        image = (item["observation.image"].permute(1, 2, 0).numpy() * 255).round().astype(np.uint8)
-        np.testing.assert_array_equal(image, _screen(root, 0, k))
+    kept = [k for k in range(STEPS) if traj.action[k] != NOOP]
+    assert ds.num_frames == len(kept) == STEPS - s["frozen"]
+    assert summary["frames"]["kept"] == len(kept)
+    for i, k in enumerate(kept):
+        assert int(ds[i]["action"].reshape(-1)[0]) == CLASS_OF[int(traj.action[k])], f"frame {i}"
+    for i in (0, len(kept) - 1):
+        image = (ds[i]["observation.image"].permute(1, 2, 0).numpy() * 255).round().astype(np.uint8)
+        np.testing.assert_array_equal(image, _screen(root, 0, kept[i]))
+
+
+def test_dagger_presses_the_policy_with_probability_one_minus_beta(tmp_path: Path) -> None:
+    """`--policy CKPT --beta B`: the checkpoint's choice (through lerobot-eval's calls) is pressed on
+    about 1 - B of the decisions, the expert's label is written on every labelled one, and B = 1
+    records exactly what plain recording does."""
+    from lerobot_fixtures import make_checkpoint
+
+    from lerobot_swinplus.play import PolicyPlayer
+
+    ckpt = make_checkpoint(tmp_path / "ckpt")
+    kw = {"max_steps": STEPS, "progress": False}
+    (s,) = record(GAME, 1, tmp_path / "dagger", seed=4, policy=ckpt, beta=0.3, **kw)
+    actors, pressed = read_actors(tmp_path / "dagger", GAME, 0)
+    assert s["policy"] == str(ckpt) and s["actors"] == {
+        "expert": actors.count("expert"),
+        "policy": actors.count("policy"),
+    }
+    assert 0.55 < actors.count("policy") / STEPS < 0.85
+    player = PolicyPlayer(ckpt)
+    player.reset()
+    for k, (who, ale_id) in enumerate(zip(actors, pressed, strict=True)):
+        choice = player(_screen(tmp_path / "dagger", 0, k))  # the player sees every screen, in order
+        if who == "policy":
+            assert CLASS_OF[ale_id] == choice, f"decision {k}"
+    labels = read_trajectory(trajectory_path(tmp_path / "dagger", GAME, 0)).action[:-1]
+    assert set(labels.tolist()) <= PAPER_IDS | {NOOP} and (labels != NOOP).sum() >= 30
+
+    record(GAME, 1, tmp_path / "plain", seed=4, **kw)
+    record(GAME, 1, tmp_path / "beta1", seed=4, policy=ckpt, beta=1.0, **kw)
+    for name in ("trajectories/mspacman/0.txt", "actors/mspacman/0.csv"):
+        assert (tmp_path / "plain" / name).read_text() == (tmp_path / "beta1" / name).read_text()
+    for k in (0, STEPS // 2, STEPS):
+        np.testing.assert_array_equal(_screen(tmp_path / "plain", 0, k), _screen(tmp_path / "beta1", 0, k))
+
+
+def test_workers_record_the_same_episodes(tmp_path: Path) -> None:
+    kw = {"max_steps": 70, "progress": False}
+    one = record(GAME, 2, tmp_path / "one", seed=8, **kw)
+    two = record(GAME, 2, tmp_path / "two", seed=8, workers=2, **kw)
+    assert [(s["traj_id"], s["score"], s["labels"]) for s in one] == [
+        (s["traj_id"], s["score"], s["labels"]) for s in two
+    ]
+    for t in (0, 1):
+        name = f"trajectories/mspacman/{t}.txt"
+        assert (tmp_path / "one" / name).read_text() == (tmp_path / "two" / name).read_text()
 
 
 def test_ids_append_refuse_and_overwrite(tmp_path: Path) -> None:
-    kw = {"max_steps": 2, "depth": 2, "shallow_depth": 1, "progress": False}
+    kw = {"max_steps": 2, "progress": False}
     assert [s["traj_id"] for s in record(GAME, 2, tmp_path, **kw)] == [0, 1]
     assert [s["traj_id"] for s in record(GAME, 1, tmp_path, **kw)] == [2]  # appends
     with pytest.raises(FileExistsError, match=r"\[1\]"):
@@ -107,7 +172,7 @@ def test_ctrl_c_keeps_only_whole_episodes(tmp_path: Path, monkeypatch: pytest.Mo
 
     monkeypatch.setattr(agc_record, "write_screen", write_then_interrupt)
     with pytest.raises(RecordingInterrupted) as info:
-        record(GAME, 3, tmp_path, max_steps=4, depth=2, shallow_depth=1, progress=False)
+        record(GAME, 3, tmp_path, max_steps=4, progress=False)
     assert [s["traj_id"] for s in info.value.finished] == [0]
     assert sorted(p.name for p in (tmp_path / "trajectories" / GAME).iterdir()) == ["0.txt"]
     assert sorted(p.name for p in (tmp_path / "screens" / GAME).iterdir()) == ["0"]

@@ -268,3 +268,29 @@ def test_heldout_contexts_match_lerobot_delta_loading(mspacman_dataset: Path) ->
             i += 1
     assert any(b["observation.image_is_pad"].any() for b in batches)  # episode starts were padded
     assert any(b["next.reward_is_pad"].any() for b in batches)  # and episode ends
+
+
+def test_heldout_frame_stacks_match_lerobot_delta_loading(mspacman_dataset: Path) -> None:
+    """With `n_obs_steps=2` the image has deltas and the action none: both as lerobot loads them."""
+    from lerobot.datasets import LeRobotDataset, LeRobotDatasetMetadata
+    from lerobot.datasets.factory import resolve_delta_timestamps
+    from lerobot.datasets.feature_utils import get_delta_indices
+
+    from lerobot_swinplus.validation import episode_context_batches
+
+    cfg = make_config(n_obs_steps=2)
+    meta = LeRobotDatasetMetadata("local/mspacman", root=mspacman_dataset)
+    delta = resolve_delta_timestamps(cfg, meta)
+    assert set(delta) == {"observation.image"}
+    reference = LeRobotDataset("local/mspacman", root=mspacman_dataset, delta_timestamps=delta)
+    plain = LeRobotDataset("local/mspacman", root=mspacman_dataset)
+    batches = list(episode_context_batches(plain, get_delta_indices(delta, meta.fps), batch_size=5))
+    items = [reference[i] for i in range(len(reference))]
+    got = {
+        k: torch.cat([b[k] for b in batches])
+        for k in ("observation.image", "observation.image_is_pad", "action")
+    }
+    assert len(got["action"]) == len(items)
+    for i, item in enumerate(items):
+        for key in got:
+            assert torch.equal(got[key][i], item[key]), (i, key)

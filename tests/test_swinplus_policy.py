@@ -25,6 +25,11 @@ from lerobot_swinplus.processor_swinplus import SwinPlusPreprocessorStep
         ({"dropout": 1.5}, "dropout"),
         ({"inference_head": "best"}, "inference_head"),
         ({"depths": (3,)}, "depths"),
+        ({"n_obs_steps": 0}, "n_obs_steps"),
+        ({"n_obs_steps": 2, "backbone": "dt"}, "n_obs_steps"),
+        ({"token_norm": "batch"}, "token_norm"),
+        ({"token_norm": "none", "backbone": "vit"}, "token_norm"),
+        ({"scheduler": "step"}, "scheduler"),
     ],
 )
 def test_invalid_config_raises(kwargs: dict, field: str) -> None:
@@ -39,6 +44,61 @@ def test_table3_defaults() -> None:
     assert cfg.window_size == 3 and cfg.dropout == 0.5 and cfg.optimizer_lr == 3e-4
     assert cfg.get_optimizer_preset().lr == 3e-4 and cfg.push_to_hub is False
     assert cfg.normalization_mapping["ACTION"].value == "IDENTITY"
+
+
+def test_cosine_schedule_spans_the_run_whatever_its_steps() -> None:
+    """Table 3 keeps a constant rate; "cosine" warms up over 2 % of `--steps` and decays to lr / 100 at
+    the last step, for a 100-step run and a 3,000-step run alike (lerobot builds it with the run's steps)."""
+    assert make_config().get_scheduler_preset() is None
+    preset = make_config(scheduler="cosine").get_scheduler_preset()
+    for steps in (100, 3000):
+        opt = torch.optim.AdamW([torch.nn.Parameter(torch.zeros(1))], lr=3e-4)
+        sched = preset.build(opt, steps)
+        lrs = []
+        for _ in range(steps + 1):
+            lrs.append(opt.param_groups[0]["lr"])
+            opt.step()
+            sched.step()
+        warmup = int(0.02 * steps)
+        assert max(lrs) > 0.99 * 3e-4 and lrs.index(max(lrs)) == warmup
+        assert lrs[steps] == pytest.approx(3e-6)
+        assert all(a >= b for a, b in zip(lrs[warmup:], lrs[warmup + 1 :], strict=False))
+
+
+def test_table3_is_one_frame_with_layernorm() -> None:
+    cfg = make_config()
+    assert cfg.n_obs_steps == 1 and cfg.observation_delta_indices is None and cfg.token_norm == "layer"
+    assert make_config(n_obs_steps=3).observation_delta_indices == [-2, -1, 0]
+
+
+def test_stacked_frames_in_the_game_match_the_training_layout() -> None:
+    """`select_action` queues frames: after `reset()` the first frame fills the stack (as lerobot's delta
+    indices repeat an episode's first frame), then the previous frame and the current one."""
+    torch.manual_seed(0)
+    policy = SwinPlusPolicy(make_config(n_obs_steps=2)).eval()
+    assert policy.model.backbone.patch_encoder.proj.in_channels == 6
+    frames = torch.randn(3, 2, 3, 252, 234)  # 3 decisions of a batch of 2 games
+    policy.reset()
+    logits = [policy.action_logits({"observation.image": f}) for f in frames]
+    with torch.no_grad():
+        for t, expect_prev in ((0, 0), (1, 0), (2, 1)):
+            stacked = torch.stack([frames[expect_prev], frames[t]], 1)  # (B, 2, 3, H, W), training layout
+            direct = torch.stack(policy.head_logits({"observation.image": stacked})).mean(0)
+            torch.testing.assert_close(logits[t], direct)
+    policy.reset()
+    assert policy._frames == []
+
+
+def test_no_token_norm_has_no_layernorm() -> None:
+    policy = SwinPlusPolicy(make_config(token_norm="none"))
+    assert not any(isinstance(m, torch.nn.LayerNorm) for m in policy.modules())
+    assert any(isinstance(m, torch.nn.LayerNorm) for m in SwinPlusPolicy(make_config()).modules())
+
+
+def test_raw_screens_are_refused_with_a_clear_message() -> None:
+    policy = SwinPlusPolicy(make_config()).eval()
+    with pytest.raises(ValueError, match="preprocessor"):
+        policy.select_action({"observation.image": torch.rand(1, 3, 210, 160)})
 
 
 def test_validate_features_errors() -> None:

@@ -128,6 +128,20 @@ class AtariEnv(gym.Env):
         info["is_success"] = False
         return {"pixels": screen}, float(reward), bool(terminated), bool(truncated), info
 
+    def idle(self, frames: int) -> dict[str, np.ndarray]:
+        """Press NOOP for `frames` single emulator frames (sticky actions apply); returns the observation.
+
+        A no-op start of a random length shifts where the 4-frame decisions fall in the game's
+        animation, so episodes differ from their first decision (the Ms. Pac-Man intro ignores every
+        input, so no-op decisions alone would change nothing).
+        """
+        if frames < 0:
+            raise ValueError(f"frames must be >= 0, got {frames}")
+        noop = ale_py.Action(ALE_ACTION_IDS["NOOP"])
+        for _ in range(frames):
+            self.ale.act(noop)
+        return {"pixels": self.ale.getScreenRGB()}
+
     def render(self) -> np.ndarray:
         """The current `(210, 160, 3)` uint8 RGB screen."""
         return self.ale.getScreenRGB()

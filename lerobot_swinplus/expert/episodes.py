@@ -1,9 +1,13 @@
-"""Play whole episodes with the expert or a random agent, under the `atari` env's protocol.
+"""Play whole episodes with the expert, a random agent, or any agent the expert labels.
 
-Both agents act through `AtariEnv` with the same arguments lerobot-eval's `--env.*` fields give it
+Every agent acts through `AtariEnv` with the same arguments lerobot-eval's `--env.*` fields give it
 (ALE v5: frameskip 4, sticky actions 0.25, up to 108,000 frames), and episode `k` of an evaluation is
 `reset(seed=start_seed + k)` like lerobot-eval's, so their scores sit next to the policy's on the same
 seeds.
+
+An actor returns a `Choice` per decision: the class it presses, and the expert's label for the state
+(which may differ from the press: exploration noise, or a policy acting under DAgger). A label of None
+marks a frozen board, where no action changes the game.
 """
 
 from __future__ import annotations
@@ -20,21 +24,44 @@ from dataset_tools.agc_layout import PAPER_ACTIONS
 from ..envs.atari_env import AtariEnv
 from .planner import DEFAULT_DANGER_RADIUS, DEFAULT_DEPTH, DEFAULT_SHALLOW_DEPTH, LookaheadPlanner
 
+EXPERT, NOISE, POLICY, RANDOM = "expert", "noise", "policy", "random"
+
+
+@dataclass(frozen=True)
+class Choice:
+    """What an actor did at one decision.
+
+    Attributes:
+        action: the class index pressed in the env.
+        label: the expert's choice for this state (a class index), None on a frozen board or when
+            nobody labels (the random agent).
+        actor: who chose `action`: `expert`, `noise` (a uniformly random press), `policy` or `random`.
+    """
+
+    action: int
+    label: int | None
+    actor: str
+
 
 @dataclass(frozen=True)
 class Decision:
-    """One decision: the screen seen, the class pressed and what followed.
+    """One decision: the screen seen, the choice made and what followed.
 
     `screen` is `(210, 160, 3)` uint8 RGB, captured before `action` was applied.
     """
 
     screen: np.ndarray
     action: int
+    label: int | None
+    actor: str
     ale_action: int
     reward: float
     terminated: bool
     truncated: bool
     lives: int
+
+
+Actor = Callable[[AtariEnv, np.ndarray], Choice]
 
 
 def make_env(**env_kwargs: Any) -> AtariEnv:
@@ -47,36 +74,95 @@ def make_env(**env_kwargs: Any) -> AtariEnv:
 
 
 def run_episode(
-    env: AtariEnv, act: Callable[[AtariEnv, np.ndarray], int], seed: int, max_steps: int | None = None
+    env: AtariEnv, act: Actor, seed: int, max_steps: int | None = None, noop_frames: int = 0
 ) -> Iterator[Decision]:
     """Reset with `seed` and yield every decision until the game ends or `max_steps` were taken.
 
-    The last decision of an episode cut by `max_steps` has `truncated=True`, like the env's TimeLimit.
+    `noop_frames` NOOP emulator frames follow the reset (a no-op start, see `AtariEnv.idle`). The last
+    decision of an episode cut by `max_steps` has `truncated=True`, like the env's TimeLimit.
     """
     obs, _ = env.reset(seed=seed)
+    if noop_frames:
+        obs = env.idle(noop_frames)
     screen = obs["pixels"]
     steps = 0
     while max_steps is None or steps < max_steps:
-        action = act(env, screen)
-        obs, reward, terminated, truncated, info = env.step(action)
+        choice = act(env, screen)
+        obs, reward, terminated, truncated, info = env.step(choice.action)
         steps += 1
         truncated = truncated or (max_steps is not None and steps >= max_steps and not terminated)
-        yield Decision(screen, action, info["ale_action"], reward, terminated, truncated, int(info["lives"]))
+        yield Decision(
+            screen,
+            choice.action,
+            choice.label,
+            choice.actor,
+            info["ale_action"],
+            reward,
+            terminated,
+            truncated,
+            int(info["lives"]),
+        )
         if terminated or truncated:
             return
         screen = obs["pixels"]
 
 
-def expert_actor(planner: LookaheadPlanner) -> Callable[[AtariEnv, np.ndarray], int]:
-    """An `act(env, screen)` that asks the planner, using the env's own emulator for look-ahead."""
-    planner.reset()
-    return lambda env, screen: planner.choose(env.ale, screen)
+def labelled_actor(
+    planner: LookaheadPlanner,
+    seed: int,
+    other: Callable[[np.ndarray], int] | None = None,
+    beta: float = 1.0,
+    noise: float = 0.0,
+) -> Actor:
+    """An actor whose every state is labelled by a fresh planner decision.
+
+    With probability `beta` the expert's label is pressed (on a frozen board, where there is no label,
+    the last press is held), otherwise `other(screen)`'s class (a policy under DAgger). Whoever chose,
+    with probability `noise` a uniformly random class is pressed instead (DART-style exploration: the
+    states drift off the expert's path, the labels stay the expert's). `other` sees every screen, also
+    when the expert acts, so a policy that stacks frames keeps its history.
+
+    Args:
+        planner: the expert; reset here with `seed`.
+        seed: seeds the planner's tie-breaks and the draws of `beta` and `noise`.
+        other: the class a second agent presses for a screen; required when `beta < 1`.
+        beta: probability that the expert's label is pressed.
+        noise: probability that a random class replaces the press.
+    """
+    if not 0.0 <= beta <= 1.0:
+        raise ValueError(f"beta must be in [0, 1], got {beta}")
+    if not 0.0 <= noise <= 1.0:
+        raise ValueError(f"noise must be in [0, 1], got {noise}")
+    if beta < 1.0 and other is None:
+        raise ValueError(f"beta={beta} < 1 needs another agent to act")
+    planner.reset(seed)
+    # Separate streams: the noise draws are the same whether or not a second agent takes part.
+    beta_rng, noise_rng = np.random.default_rng([seed, 1]), np.random.default_rng([seed, 2])
+    last = [0]
+
+    def act(env: AtariEnv, screen: np.ndarray) -> Choice:
+        label = planner.choose(env.ale, screen)
+        if other is not None and (other_action := other(screen)) is not None and beta_rng.random() >= beta:
+            action, actor = other_action, POLICY
+        else:
+            action, actor = (last[0] if label is None else label), EXPERT
+        if noise and noise_rng.random() < noise:
+            action, actor = int(noise_rng.integers(env.action_space.n)), NOISE
+        last[0] = action
+        return Choice(action, label, actor)
+
+    return act
 
 
-def random_actor(seed: int) -> Callable[[AtariEnv, np.ndarray], int]:
-    """An `act(env, screen)` pressing one of the env's classes uniformly at random."""
+def expert_actor(planner: LookaheadPlanner, seed: int = 0) -> Actor:
+    """The expert alone: presses its own label (`labelled_actor` with `beta=1`, no noise)."""
+    return labelled_actor(planner, seed)
+
+
+def random_actor(seed: int) -> Actor:
+    """Presses one of the env's classes uniformly at random; labels nothing."""
     rng = np.random.default_rng(seed)
-    return lambda env, screen: int(rng.integers(env.action_space.n))
+    return lambda env, screen: Choice(int(rng.integers(env.action_space.n)), None, RANDOM)
 
 
 def _summarise(decisions: Iterator[Decision], seed: int) -> dict[str, Any]:
@@ -120,7 +206,7 @@ def play_expert_episode(
         frameskip=env_kwargs.get("frameskip", 4),
     )
     try:
-        return _summarise(run_episode(env, expert_actor(planner), seed, max_episode_steps), seed)
+        return _summarise(run_episode(env, expert_actor(planner, seed), seed, max_episode_steps), seed)
     finally:
         env.close()
 

@@ -1,4 +1,4 @@
-"""A look-ahead planner for Ms. Pac-Man that presses only UP, RIGHT, LEFT or DOWN.
+"""A look-ahead Ms. Pac-Man expert that presses only UP, RIGHT, LEFT or DOWN.
 
 Each decision restores the real emulator's state into a private ALE (same ROM, no sticky actions, so
 a rollout is a deterministic function of the state) and rolls out each of the four directions for a
@@ -7,6 +7,7 @@ right at the first chance"). A rollout's value is
 
     reward in the rollout                      (pellets 10, power pills 50, ghosts 200+, fruit)
     - DEATH_PENALTY     if the player died     (everything froze, or a life was lost)
+    - STALL_PENALTY     if the player ended where it started (the button held it against a wall)
     - PELLET_WEIGHT * maze distance from where the rollout ends to the nearest pellet left
     - GHOST_PENALTY * (3 - d) for a hunting ghost d <= 2 slots away at the end
     - TERRITORY_WEIGHT * (slots short of TERRITORY_SAFE that the player reaches before every ghost)
@@ -16,10 +17,22 @@ Reward dominates the pellet distance (PELLET_WEIGHT * 40 < 10) so eating is neve
 better position. The maze graph comes from the screen (`maze.py`), positions from RAM
 (`mspacman_ram.py`).
 
+Every decision is planned afresh from the state it is given: nothing of an earlier choice is reused,
+so the planner labels states that another agent (a policy under DAgger, exploration noise) reached
+exactly as it would label its own. The only memory is the previous state's moving objects, which
+makes the frozen-board test cheap.
+
+Frozen boards: when nothing moved since the previous decision and one decision of each of the four
+buttons leads to the same emulator RAM, no action can change the game (the intro, a death animation,
+the pause after a ghost is eaten, a level change). `choose` returns None there: a recorder writes
+NOOP, which `agc-to-lerobot` drops, so such frames never become training frames with arbitrary labels.
+
+Ties: the current heading gets HEADING_BONUS (equal choices are labelled the way the player moves),
+other exact ties are broken by a seeded random draw (`seed`), so two episodes part ways at the first
+choice that does not matter to the planner.
+
 Speed: `depth` decisions per rollout when a ghost is within `danger_radius` slots, `shallow_depth`
-otherwise; with no ghost near, no new plan until the player enters another slot (the last rollout
-held the button through this one); no rollout for a button that points into walls all along the
-reachable path; none at all while the board is frozen (start of a life, death animation).
+otherwise; no rollout for a button that points into walls all along the reachable path.
 """
 
 from __future__ import annotations
@@ -35,9 +48,12 @@ from .maze import UNREACHABLE, MazeGraph, slot_of
 
 # Defaults: see docs/env_and_expert.md for the measured speed / score trade-off.
 DEFAULT_DEPTH = 3
-DEFAULT_SHALLOW_DEPTH = 1
+DEFAULT_SHALLOW_DEPTH = 2
 DEFAULT_DANGER_RADIUS = 4
 DEATH_PENALTY = 10_000.0
+# Larger than any pellet-distance difference (PELLET_WEIGHT * PELLET_DISTANCE_CAP), smaller than the
+# ghost terms: standing against a wall is never a way to wait for pellets, but can beat a ghost.
+STALL_PENALTY = 20.0
 PELLET_WEIGHT = 0.2
 PELLET_DISTANCE_CAP = 40
 GHOST_PENALTY = 100.0
@@ -51,6 +67,8 @@ FRIGHT_MARGIN = 12
 FROZEN_DECISIONS = 3
 # Tie-break bonus for keeping the current heading, so equal choices label the way the player moves.
 HEADING_BONUS = 0.01
+# Random tie-break among the other exactly equal values: far below every term above.
+TIE_NOISE = 1e-4
 # The opposite of each paper action (UP, RIGHT, LEFT, DOWN).
 REVERSE = (3, 2, 1, 0)
 
@@ -60,10 +78,10 @@ class LookaheadPlanner:
 
     Args:
         depth: decisions per rollout when a hunting ghost is within `danger_radius` slots.
-        shallow_depth: decisions per rollout otherwise.
+        shallow_depth: decisions per rollout otherwise (2 reaches the next slot along most paths).
         danger_radius: maze distance (slots) under which a ghost counts as near.
         frameskip: emulator frames per decision (must match the real env).
-        seed: the private ALE's seed (rollouts are deterministic whatever it is).
+        seed: seeds the tie-break draws (`reset(seed)` reseeds them per episode).
     """
 
     def __init__(
@@ -76,62 +94,69 @@ class LookaheadPlanner:
     ) -> None:
         if not 1 <= shallow_depth <= depth:
             raise ValueError(f"need 1 <= shallow_depth <= depth, got {shallow_depth}, {depth}")
+        if danger_radius < 0:
+            raise ValueError(f"danger_radius must be >= 0, got {danger_radius}")
         self.depth, self.shallow_depth, self.danger_radius = depth, shallow_depth, danger_radius
         self.ale = ale_py.ALEInterface()
         self.ale.setLoggerMode(ale_py.LoggerMode.Error)
         # No sticky actions: a rollout must be a function of the restored state only.
         self.ale.setFloat("repeat_action_probability", 0.0)
         self.ale.setInt("frame_skip", frameskip)
-        self.ale.setInt("random_seed", seed)
+        self.ale.setInt("random_seed", 0)
         self.ale.loadROM(roms.get_rom_path("ms_pacman"))
         self._actions = [ale_py.Action(ALE_ACTION_IDS[name]) for name in PAPER_ACTIONS]
-        self._maze: MazeGraph | None = None
-        self._maze_colour: bytes = b""
-        self._n_pellets = 0
-        self._last_root: bytes = b""
-        self._last_choice = 0
-        self._last_slot = -1
         self.plans = 0  # decisions that ran rollouts, for speed reports
         self.rollout_decisions = 0  # emulated decisions, for speed reports
+        self.reset(seed)
 
-    def reset(self) -> None:
-        """Forget the previous episode (the maze is rebuilt from the next screen)."""
-        self._maze, self._maze_colour, self._n_pellets = None, b"", 0
-        self._last_root, self._last_choice, self._last_slot = b"", 0, -1
+    def reset(self, seed: int | None = None) -> None:
+        """Start of an episode: forget the maze and the previous state; reseed the tie-breaks."""
+        self._maze: MazeGraph | None = None
+        self._maze_colour = b""
+        self._n_pellets = 0
+        self._previous_moving: bytes | None = None
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
 
-    def choose(self, real_ale: ale_py.ALEInterface, screen: np.ndarray) -> int:
-        """The paper action index to press now.
+    def choose(self, real_ale: ale_py.ALEInterface, screen: np.ndarray) -> int | None:
+        """The paper action index to press now, or None when no action can change the game.
 
         Args:
             real_ale: the emulator of the game being played (its state is cloned, not changed).
             screen: its current `(210, 160, 3)` uint8 RGB screen.
         """
-        maze = self._maze_for(screen)
         ram = real_ale.getRAM()
-        root = ram[ram_map.MOVING_BYTES].tobytes()
-        if root == self._last_root:
-            # Nothing moves (start of a life, death animation): every choice is equal; keep labels stable.
-            return self._last_choice
-        self._last_root = root
+        moving = ram[ram_map.MOVING_BYTES].tobytes()
+        # The first state of an episode has no predecessor: test it like a still one.
+        still = self._previous_moving is None or moving == self._previous_moving
+        self._previous_moving = moving
+        state = real_ale.cloneState()
+        if still and self._no_action_matters(state):
+            return None
+        maze = self._maze_for(screen)
         slot = slot_of(*ram_map.player_xy(ram))
         near = self._ghost_near(maze, ram, slot)
-        if not near and slot == self._last_slot:
-            # No ghost near and still in the slot where the last plan held this button for several
-            # decisions: keep holding it (that is the plan the rollout evaluated).
-            return self._last_choice
-        self._last_slot = slot
-        self.plans += 1
         heading = ram_map.HEADING_TO_PAPER.get(int(ram[ram_map.PLAYER_HEADING]), 0)
         depth = self.depth if near else self.shallow_depth
-        state = real_ale.cloneState()
         lives = real_ale.lives()
-        useful = self._useful_actions(maze, slot, heading, depth)
-        values = [-np.inf] * len(self._actions)
-        for a in useful:
-            values[a] = self._rollout_value(maze, state, a, depth, lives)
+        start_xy = (int(ram[ram_map.PLAYER_X]), int(ram[ram_map.PLAYER_Y]))
+        values = np.full(len(self._actions), -np.inf)
+        for a in self._useful_actions(maze, slot, heading, depth):
+            values[a] = self._rollout_value(maze, state, a, depth, lives, start_xy)
+        self.plans += 1
         values[heading] += HEADING_BONUS
-        self._last_choice = int(np.argmax(values))
-        return self._last_choice
+        values += TIE_NOISE * self._rng.random(len(values))
+        return int(np.argmax(values))
+
+    def _no_action_matters(self, state: ale_py.ALEState) -> bool:
+        """Whether one decision of each button leads to the same RAM (inputs are being ignored)."""
+        after = []
+        for action in self._actions:
+            self.ale.restoreState(state)
+            self.ale.act(action)
+            after.append(self.ale.getRAM().tobytes())
+        self.rollout_decisions += len(self._actions)
+        return len(set(after)) == 1
 
     @staticmethod
     def _useful_actions(maze: MazeGraph, slot: int, heading: int, depth: int) -> list[int]:
@@ -165,7 +190,13 @@ class LookaheadPlanner:
         return any(maze.dist[player, slot_of(x, y)] <= self.danger_radius for x, y in ram_map.ghosts_xy(ram))
 
     def _rollout_value(
-        self, maze: MazeGraph, state: ale_py.ALEState, action: int, depth: int, lives: int
+        self,
+        maze: MazeGraph,
+        state: ale_py.ALEState,
+        action: int,
+        depth: int,
+        lives: int,
+        start_xy: tuple[int, int],
     ) -> float:
         ale = self.ale
         ale.restoreState(state)
@@ -187,7 +218,13 @@ class LookaheadPlanner:
                 break
         self.rollout_decisions += step + 1
         ram = ale.getRAM()
-        return reward - DEATH_PENALTY * died + self._position_value(maze, ram, ale.getScreenRGB())
+        stalled = not died and (int(ram[ram_map.PLAYER_X]), int(ram[ram_map.PLAYER_Y])) == start_xy
+        return (
+            reward
+            - DEATH_PENALTY * died
+            - STALL_PENALTY * stalled
+            + self._position_value(maze, ram, ale.getScreenRGB())
+        )
 
     @staticmethod
     def _position_value(maze: MazeGraph, ram: np.ndarray, screen: np.ndarray) -> float:

@@ -1,0 +1,155 @@
+"""The main job's report: `report.md` with its plots, and `report.json` with every figure in it."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ANCHORS = (
+    "Anchors: behaviour cloning on human AGC data 773.8 (Kanervisto et al. 2020); the AGC human mean "
+    "3,041; the paper's Swin+ best 1,700, average 286."
+)
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_curves(rows: list[dict[str, float]], path: Path, round_starts: list[float] = ()) -> None:
+    """Loss and training accuracy per head over all training rounds (dashed lines: a round starts)."""
+    plt = _pyplot()
+    steps = [r["step"] for r in rows]
+    heads = sorted({k[len("loss_h") :] for r in rows for k in r if k.startswith("loss_h")}, key=int)
+    fig, (ax_l, ax_a) = plt.subplots(1, 2, figsize=(12, 4.5))
+    ax_l.plot(steps, [r["loss"] for r in rows], "k-", lw=2, label="total (Eq. 6)")
+    for h in heads:
+        ax_l.plot(steps, [r[f"loss_h{h}"] for r in rows], lw=1, label=f"head {h}")
+        ax_a.plot(steps, [r[f"acc_h{h}"] for r in rows], lw=1, label=f"head {h}")
+    ax_a.plot(steps, [r["acc"] for r in rows], "k-", lw=2, label="selected head(s)")
+    ax_l.set(xlabel="step", ylabel="cross-entropy", title="training loss")
+    ax_a.set(xlabel="step", ylabel="accuracy", title="training accuracy (per batch window)", ylim=(0, 1))
+    for ax in (ax_l, ax_a):
+        for x in round_starts:
+            ax.axvline(x, color="grey", ls="--", lw=0.8)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_scores(scores: dict[str, list[float]], path: Path) -> None:
+    """Box plot of per-episode scores, one box per agent, the episodes scattered over it."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.boxplot(list(scores.values()), tick_labels=list(scores.keys()), showmeans=True)
+    for i, vals in enumerate(scores.values(), start=1):
+        jitter = np.random.default_rng(i).uniform(-0.1, 0.1, len(vals))
+        ax.scatter(np.full(len(vals), i) + jitter, vals, s=8, alpha=0.5)
+    ax.set(ylabel="game score", title="Ms. Pac-Man score per episode (same seeds)")
+    ax.grid(alpha=0.3, axis="y")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _score_row(name: str, st: dict[str, float]) -> str:
+    return f"| {name} | {st['n']} | {st['mean']:.1f} | {st['std']:.1f} | {st['min']:.0f} | {st['max']:.0f} |"
+
+
+def write_report(out: Path, info: dict[str, Any]) -> Path:
+    """Write `out/report.md` and `out/report.json` from the job's figures; returns the .md path."""
+    d, rec = info["data"], info["recipe"]
+    lines = [
+        "# swinplus main job report",
+        "",
+        f"Command: `{info['command']}`",
+        f"Machine: {info['machine']}; total time {info['timings']['total_s'] / 60:.1f} min.",
+        "",
+        f"Recipe `{rec['name']}`: {rec['description']}",
+        f"Policy flags: `{' '.join(rec['policy_args']) or '(Table 3 defaults)'}`.",
+        "",
+        "## Data",
+        f"- source: {d['source']}",
+        f"- expert demonstrations: {d['expert_episodes']} episodes, mean score {d['expert_mean_score']:.0f}, "
+        f"{d['expert_decisions']} decisions of which {d['expert_frozen']} on frozen boards (NOOP, dropped "
+        f"by agc-to-lerobot): {d['expert_frames']} training frames; exploration noise {rec['noise']}",
+        f"- episodes differ: the longest common prefix of labelled decisions between two recorded "
+        f"episodes is {d['max_common_prefix']}",
+        f"- held-out: {d['heldout_frames']} frames of {d['heldout_episodes']} expert episode(s) recorded "
+        f"apart (seed {d['heldout_seed']}, no-op phase {d['heldout_phase']}); "
+        f"{d['heldout_repeated']} of them also occur among the training frames",
+        "",
+        "## Training rounds",
+        "",
+        "Round 0 is behaviour cloning on the expert's demonstrations; each DAgger round records episodes "
+        "in which the latest checkpoint acts (the expert with probability beta) and the expert labels "
+        "every visited state, adds them to the data and continues training from that checkpoint "
+        "(`lerobot-train --policy.path`). The policy's score in a round is that of the episodes it played "
+        "while recording them (recording seeds, not the evaluation seeds).",
+        "",
+        "| round | data frames | new frames | steps | train min | policy acting: episodes | mean score | actors |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in info["rounds"]:
+        played = r.get("played")
+        lines.append(
+            f"| {r['round']} | {r['frames']} | {r['new_frames']} | {r['steps']} | {r['train_s'] / 60:.1f} | "
+            + (
+                f"{played['episodes']} | {played['mean_score']:.0f} | {played['actors']} |"
+                if played
+                else "- | - | expert only |"
+            )
+        )
+    lines += [
+        "",
+        "![training curves](curves.png)",
+        "",
+        "## Held-out accuracy",
+        "",
+        f"{info['heldout']['frames']} frames of the held-out episode(s), last checkpoint.",
+        "",
+        "| head | "
+        + " | ".join(info["heldout"]["heads"])
+        + " | mean of heads | selected (`"
+        + info["heldout"]["inference_head"]
+        + "`) |",
+        "|---" * (len(info["heldout"]["heads"]) + 3) + "|",
+        "| accuracy | "
+        + " | ".join(f"{v:.3f}" for v in info["heldout"]["heads"].values())
+        + f" | {info['heldout']['mean']:.3f} | {info['heldout']['selected']:.3f} |",
+        "",
+        "## Game score",
+        "",
+        f"Protocol: {info['protocol']}.",
+        "",
+        "| agent | episodes | mean | std | min | max |",
+        "|---|---|---|---|---|---|",
+        *(_score_row(name, st) for name, st in info["scores"].items()),
+        "",
+        f"swinplus beats the random agent on {info['beats_random']} of {len(info['per_episode']['seeds'])} seeds.",
+        "",
+        "![scores](scores.png)",
+        "",
+        "Per-episode scores (seed: policy / random / expert):",
+        "",
+    ]
+    per = info["per_episode"]
+    for i, seed in enumerate(per["seeds"]):
+        row = " / ".join(
+            f"{per[k][i]:.0f}" if i < len(per[k]) else "-" for k in ("policy", "random", "expert")
+        )
+        lines.append(f"- {seed}: {row}")
+    lines += ["", ANCHORS, ""]
+    path = out / "report.md"
+    path.write_text("\n".join(lines))
+    (out / "report.json").write_text(json.dumps(info, indent=2))
+    return path

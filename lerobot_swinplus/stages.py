@@ -1,0 +1,171 @@
+"""The train / evaluate path that the main job and `swinplus-table4` share.
+
+Every stage runs a real console script (`agc-record`, `agc-to-lerobot`, `lerobot-train`,
+`lerobot-eval`) as a subprocess with its output in a log file, so the jobs exercise exactly what a
+user runs. This module builds those command lines and reads their results back.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from .expert import play_expert_episode, play_random_episode
+
+logger = logging.getLogger("swinplus")
+
+REPO_ID = "local/mspacman"
+
+
+def bin_path(name: str) -> str:
+    """A console script of this environment (next to the running interpreter), else from PATH."""
+    local = Path(sys.executable).parent / name
+    return str(local) if local.exists() else name
+
+
+def stage_env(threads: int | None = None) -> dict[str, str]:
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled"}
+    if threads:
+        env["OMP_NUM_THREADS"] = env["MKL_NUM_THREADS"] = str(threads)
+    return env
+
+
+def start(cmd: list[str], log_file: Path, threads: int | None = None) -> subprocess.Popen:
+    """Start a stage in the background, its output going to `log_file`."""
+    logger.info("$ %s", " ".join(cmd))
+    with open(log_file, "w") as f:
+        return subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT, text=True, env=stage_env(threads))
+
+
+def finish(proc: subprocess.Popen, log_file: Path) -> str:
+    """Wait for a stage; fail with the tail of its log on error."""
+    code = proc.wait()
+    text = log_file.read_text()
+    if code != 0:
+        raise SystemExit(f"stage failed ({code}): {' '.join(proc.args)}\n--- {log_file} ---\n{text[-4000:]}")
+    return text
+
+
+def run(cmd: list[str], log_file: Path, threads: int | None = None) -> str:
+    return finish(start(cmd, log_file, threads), log_file)
+
+
+def train_command(
+    dataset: Path,
+    out: Path,
+    steps: int,
+    batch_size: int,
+    seed: int,
+    log_freq: int,
+    policy_args: tuple[str, ...] | list[str] = (),
+    *,
+    init: Path | None = None,
+    repo_id: str = REPO_ID,
+    eval_split: float = 0.0,
+) -> list[str]:
+    """`lerobot-train` on `dataset`: a new `--policy.type=swinplus` with `policy_args`, or, with `init`,
+    training continued from that checkpoint (`--policy.path`, its config and preprocessor kept). One
+    loader worker and one checkpoint at the end."""
+    policy = [f"--policy.path={init}"] if init else ["--policy.type=swinplus", *policy_args]
+    split = [f"--dataset.eval_split={eval_split}"] if eval_split else []
+    return [
+        bin_path("lerobot-train"),
+        *policy,
+        f"--dataset.repo_id={repo_id}",
+        f"--dataset.root={dataset}",
+        *split,
+        "--policy.device=cpu",
+        f"--output_dir={out}",
+        f"--steps={steps}",
+        f"--batch_size={batch_size}",
+        "--num_workers=1",
+        f"--log_freq={log_freq}",
+        f"--save_freq={steps}",
+        f"--seed={seed}",
+    ]
+
+
+def checkpoint_of(train_dir: Path) -> Path:
+    """The `pretrained_model/` folder lerobot-train leaves as its last checkpoint."""
+    return train_dir / "checkpoints" / "last" / "pretrained_model"
+
+
+def eval_command(
+    ckpt: Path,
+    eval_dir: Path,
+    episodes: int,
+    seed: int,
+    max_episode_steps: int | None = None,
+    batch_size: int = 1,
+) -> list[str]:
+    """`lerobot-eval` with the project's game protocol: Ms. Pac-Man through `--env.type=atari`,
+    episode i reset with seed `seed + i` (whatever `batch_size`, lerobot-eval's vector envs), full
+    games unless `max_episode_steps`."""
+    cap = [f"--env.max_episode_steps={max_episode_steps}"] if max_episode_steps else []
+    return [
+        bin_path("lerobot-eval"),
+        f"--policy.path={ckpt}",
+        "--env.type=atari",
+        "--env.task=MsPacman-v5",
+        f"--eval.n_episodes={episodes}",
+        f"--eval.batch_size={min(batch_size, episodes)}",
+        "--policy.device=cpu",
+        f"--output_dir={eval_dir}",
+        f"--seed={seed}",
+        *cap,
+    ]
+
+
+def eval_scores(eval_dir: Path) -> list[float]:
+    """Per-episode game scores of a lerobot-eval run (0.6.1: `per_task[0].metrics.sum_rewards[i]`)."""
+    info = json.loads((eval_dir / "eval_info.json").read_text())
+    return [float(r) for r in info["per_task"][0]["metrics"]["sum_rewards"]]
+
+
+_METRIC = re.compile(r"(\w+):(-?[0-9.]+(?:e-?\d+)?)\b")
+
+
+def parse_train_log(text: str, log_freq: int, first_step: int = 0) -> list[dict[str, float]]:
+    """The metrics of every `step:` line lerobot-train logs (loss, loss_h*, acc_h*, acc); `first_step`
+    offsets the steps of a continued run."""
+    rows = []
+    for line in text.splitlines():
+        if " step:" not in line or "loss_h0:" not in line:
+            continue
+        metrics = {k: float(v) for k, v in _METRIC.findall(line.split(" step:", 1)[1]) if k != "smpl"}
+        metrics["step"] = float(first_step + log_freq * (len(rows) + 1))  # lerobot prints "1K"
+        rows.append(metrics)
+    return rows
+
+
+def score_stats(scores: list[float]) -> dict[str, float]:
+    a = np.asarray(scores, dtype=float)
+    return {
+        "mean": float(a.mean()),
+        "std": float(a.std()),
+        "min": float(a.min()),
+        "max": float(a.max()),
+        "n": len(a),
+    }
+
+
+def baseline_scores(agent: str, seeds: list[int], env_kwargs: dict, progress: bool = True) -> list[float]:
+    """Play `agent` ("random" or "expert") once per seed with the evaluation protocol."""
+    play = play_expert_episode if agent == "expert" else play_random_episode
+    return [
+        float(play(seed=s, **env_kwargs)["score"])
+        for s in tqdm(seeds, desc=f"{agent} agent", unit="episode", disable=not progress)
+    ]
+
+
+def dataset_size(root: Path) -> dict:
+    info = json.loads((root / "meta" / "info.json").read_text())
+    return {"frames": info["total_frames"], "episodes": info["total_episodes"], "fps": info["fps"]}
