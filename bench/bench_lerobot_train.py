@@ -1,6 +1,6 @@
 """Whole `lerobot-train` runs: 1 process against 2 data-parallel processes, and the paper's epoch.
 
-    HF_HUB_OFFLINE=1 .venv/bin/python bench/bench_lerobot_train.py --dataset.root runs/main/dataset \
+    HF_HUB_OFFLINE=1 .venv/bin/python bench/bench_lerobot_train.py --dataset.root runs/main/data/round0 \
         [--steps 80] [--paper-epoch]
 
 - `1 process`: `lerobot-train --policy.type=swinplus`, batch 16, all cores.
@@ -76,7 +76,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--dataset.root", dest="root", type=Path, default=Path("runs/main/dataset"))
+    parser.add_argument("--dataset.root", dest="root", type=Path, default=Path("runs/main/data/round0"))
     parser.add_argument("--steps", type=int, default=80)
     parser.add_argument("--paper-epoch", action="store_true")
     args = parser.parse_args()

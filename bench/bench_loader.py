@@ -1,6 +1,6 @@
 """Does training wait on data? LeRobot's DataLoader against the training step, in one run.
 
-    HF_HUB_OFFLINE=1 .venv/bin/python bench/bench_loader.py --dataset.root runs/main/dataset
+    HF_HUB_OFFLINE=1 .venv/bin/python bench/bench_loader.py --dataset.root runs/main/data/round0
 
 The loader is built as `lerobot-train` builds it: `LeRobotDataset` with the policy's delta
 timestamps (`dt` loads 4 frames, 4 actions and 35 rewards per sample), shuffled, batch 16, for
@@ -66,7 +66,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--dataset.root", dest="root", type=Path, default=Path("runs/main/dataset"))
+    parser.add_argument("--dataset.root", dest="root", type=Path, default=Path("runs/main/data/round0"))
     parser.add_argument("--dataset.repo_id", dest="repo_id", default="local/mspacman")
     parser.add_argument("--batch-size", type=int, default=16)
     parser.add_argument("--workers", type=int, nargs="+", default=[0, 1, 2])

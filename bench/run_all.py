@@ -25,8 +25,13 @@ DOC = ROOT / "docs" / "performance.md"
 BENCHES = {
     "train": ["bench/bench_train.py"],
     "inference": ["bench/bench_inference.py"],
-    "loader": ["bench/bench_loader.py", "--dataset.root", "runs/main/dataset"],
-    "lerobot_train": ["bench/bench_lerobot_train.py", "--dataset.root", "runs/main/dataset", "--paper-epoch"],
+    "loader": ["bench/bench_loader.py", "--dataset.root", "runs/main/data/round0"],
+    "lerobot_train": [
+        "bench/bench_lerobot_train.py",
+        "--dataset.root",
+        "runs/main/data/round0",
+        "--paper-epoch",
+    ],
     "profile": ["bench/profile_swinplus.py"],
 }
 

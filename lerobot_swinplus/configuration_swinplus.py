@@ -19,6 +19,9 @@ BACKBONES = ("swinplus", "swin", "vit", "dt")
 # "constant": Table 3's fixed learning rate. "cosine": a short linear warm-up, then cosine decay to
 # `optimizer_lr / 100` over exactly the run's `--steps`, whatever they are (see get_scheduler_preset).
 SCHEDULERS = ("constant", "cosine")
+# How `select_action` turns the chosen head's logits into a press: the most likely class, or a draw
+# from their softmax (torch's generator, which lerobot-eval seeds with --seed).
+ACTION_SELECTIONS = ("argmax", "sample")
 # lerobot's cosine schedule shrinks warm-up and decay together when a run is shorter than its decay
 # steps: a decay far longer than any run makes both proportional to the run (2 % warm-up).
 _COSINE_DECAY_STEPS = 1_000_000
@@ -115,6 +118,7 @@ class SwinPlusConfig(PreTrainedConfig):
     token_norm: str = "layer"
     augmented_loss_weight: float | None = None
     inference_head: str = "mean"
+    action_selection: str = "argmax"
 
     # Preprocessor.
     background_frames: int = 512
@@ -204,6 +208,10 @@ class SwinPlusConfig(PreTrainedConfig):
         if self.inference_head.isdigit() and int(self.inference_head) >= self.num_block_outputs:
             raise ValueError(
                 f"`inference_head`={self.inference_head} but the model has {self.num_block_outputs} heads"
+            )
+        if self.action_selection not in ACTION_SELECTIONS:
+            raise ValueError(
+                f"`action_selection` must be one of {ACTION_SELECTIONS}, got {self.action_selection!r}"
             )
         if self.scheduler not in SCHEDULERS:
             raise ValueError(f"`scheduler` must be one of {SCHEDULERS}, got {self.scheduler!r}")

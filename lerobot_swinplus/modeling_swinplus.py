@@ -319,11 +319,16 @@ class SwinPlusPolicy(PreTrainedPolicy):
 
     @torch.no_grad()
     def select_action(self, batch: dict[str, Tensor], **kwargs: Any) -> Tensor:
-        """`(B, 1)` int64 class indices: the argmax of `action_logits`.
+        """`(B, 1)` int64 class indices: the argmax of `action_logits`, or with
+        `action_selection="sample"` a draw from their softmax.
 
         `dt` adds the frame and the chosen action to its episode context (cleared by `reset`).
         """
-        action = self.action_logits(batch).argmax(-1)
+        logits = self.action_logits(batch)
+        if self.config.action_selection == "sample":
+            action = torch.distributions.Categorical(logits=logits).sample()
+        else:
+            action = logits.argmax(-1)
         if self.config.backbone == "dt":
             frame = batch[self.config.image_key]
             self._context = [*self._context[-(self.config.dt_context - 1) :], (frame, action)]

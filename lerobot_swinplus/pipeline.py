@@ -55,8 +55,9 @@ from .stages import (
 logger = logging.getLogger("swinplus-pipeline")
 
 GAME = "mspacman"
-# The held-out episode's seed and no-op phase: no training episode uses that phase, so no held-out
-# frame can be a training frame (see `noop_frames_for`).
+# The held-out episode's seed and no-op phase: no training episode uses that phase, so its frames
+# are not the training episodes' (the report counts the few identical screens left, 2 of 2,798 in
+# the default job; see `noop_frames_for`).
 HELDOUT_SEED = 500
 HELDOUT_PHASE = 3
 TRAIN_PHASES = (0, 1, 2)
@@ -80,7 +81,11 @@ class Recipe:
     dagger_rounds: int = 0
     dagger_episodes: int = 8  # episodes recorded per round
     dagger_beta: float = 0.0  # probability that the expert presses in a DAgger episode
-    dagger_steps: int = 1000  # training steps per round, on the whole (aggregated) data
+    dagger_steps: int = 1000  # training steps per round
+    # Expert episodes kept beside all DAgger episodes in a round's dataset, evenly spaced over the
+    # recorded ones; None keeps them all (DAgger's plain aggregation, where a short round sees each
+    # new frame a fraction of a time).
+    dagger_expert_episodes: int | None = None
     workers: int = 2  # recording processes
     noop_max: int | None = None  # agc-record's longest no-op start (None: its default)
     keep_frozen: bool = False  # label frozen boards with the held press instead of NOOP (an ablation)
@@ -92,6 +97,11 @@ class Recipe:
                 raise ValueError(f"`{name}` must be >= 1, got {getattr(self, name)}")
         if self.epochs <= 0:
             raise ValueError(f"`epochs` must be > 0, got {self.epochs}")
+        if self.dagger_expert_episodes is not None and not 1 <= self.dagger_expert_episodes <= self.episodes:
+            raise ValueError(
+                f"`dagger_expert_episodes` must be in [1, episodes={self.episodes}], got "
+                f"{self.dagger_expert_episodes}"
+            )
         if self.steps is not None and self.steps < 1:
             raise ValueError(f"`steps` must be >= 1, got {self.steps}")
         if self.dagger_rounds < 0:
@@ -100,19 +110,26 @@ class Recipe:
             raise ValueError(f"noise and dagger_beta must be in [0, 1], got {self.noise}, {self.dagger_beta}")
 
 
-# The measured recipe (docs/quality.md): no per-token LayerNorm, two frames.
-PLAYING_POLICY = ("--policy.token_norm=none", "--policy.n_obs_steps=2")
+# The measured recipe (docs/quality.md): no per-token LayerNorm, two frames, cosine learning rate,
+# dropout 0.1 instead of Table 3's 0.5 (which leaves the model underfitted within the budget).
+PLAYING_POLICY = (
+    "--policy.token_norm=none",
+    "--policy.n_obs_steps=2",
+    "--policy.scheduler=cosine",
+    "--policy.dropout=0.1",
+)
 
 SCALES = {
     "default": Recipe(
         "the best recipe measured for a 25-minute budget on 2 CPU cores (docs/quality.md)",
         episodes=32,
         epochs=1.0,
+        steps=2300,  # ~0.7 epoch of the ~50,000 frames; 10 min at ~3.9 steps/s
         policy_args=PLAYING_POLICY,
         noise=0.1,
         dagger_rounds=1,
         dagger_episodes=8,
-        dagger_steps=1000,
+        dagger_steps=900,
     ),
     "long": Recipe(
         "the same recipe with a 2-hour budget: more demonstrations, epochs and DAgger rounds",
@@ -208,12 +225,16 @@ def record_command(root: Path, episodes: int, seed: int, recipe: Recipe, *extra:
     ]
 
 
-def convert_command(root: Path, dataset: Path, fps: int | None) -> list[str]:
+def convert_command(
+    root: Path, dataset: Path, fps: int | None, trajectories: list[int] | None = None
+) -> list[str]:
     fps_args = ["--fps", str(fps)] if fps else []
+    ids = ["--trajectories", ",".join(map(str, trajectories))] if trajectories is not None else []
     return [bin_path("agc-to-lerobot"), str(root), "--game", GAME, "--output", str(dataset)] + [
         "--repo-id",
         REPO_ID,
         *fps_args,
+        *ids,
     ]
 
 
@@ -248,10 +269,12 @@ def record_stage(job: Job) -> dict:
     return summary
 
 
-def convert_stage(job: Job, root: Path, dataset: Path, name: str) -> dict:
+def convert_stage(
+    job: Job, root: Path, dataset: Path, name: str, trajectories: list[int] | None = None
+) -> dict:
     t0 = time.perf_counter()
     fps = None if job.args.agc_root and root == job.demos else 15  # one row per 4-frame decision
-    run(convert_command(root, dataset, fps), job.logs / f"convert_{name}.log")
+    run(convert_command(root, dataset, fps, trajectories), job.logs / f"convert_{name}.log")
     job.timed("convert", t0)
     return dataset_size(dataset)
 
@@ -298,6 +321,20 @@ def dagger_stage(job: Job, r: int, ckpt: Path) -> dict:
     summary = read_record_summary(run(cmd, job.logs / f"dagger_round{r}.log", threads=1))
     job.timed("dagger_record", t0)
     return summary
+
+
+def round_trajectories(recorded: list[int], expert_episodes: int, keep: int | None) -> list[int] | None:
+    """The trajectory ids a DAgger round trains on: every DAgger episode (ids after the first
+    `expert_episodes`) and `keep` expert episodes spread evenly over the recorded ones; None = all."""
+    if keep is None:
+        return None
+    expert = [i for i in recorded if i < expert_episodes]
+    picked = (
+        [expert[round(k * (len(expert) - 1) / max(1, keep - 1))] for k in range(keep)]
+        if keep > 1
+        else expert[:1]
+    )
+    return sorted(set(picked)) + [i for i in recorded if i >= expert_episodes]
 
 
 def steps_for(frames: int, epochs: float, batch_size: int) -> int:
@@ -411,6 +448,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--dagger-rounds", type=int, help="DAgger rounds after round 0 (overrides the scale)")
     p.add_argument("--dagger-episodes", type=int, help="episodes recorded per DAgger round")
     p.add_argument("--dagger-steps", type=int, help="training steps per DAgger round (overrides the scale)")
+    p.add_argument(
+        "--dagger-expert-episodes",
+        type=int,
+        help="expert episodes kept beside the DAgger episodes in a round's data (default: the scale's)",
+    )
     p.add_argument("--eval-episodes", type=int, default=30)
     p.add_argument("--eval-batch-size", type=int, default=30, help="lerobot-eval's --eval.batch_size")
     p.add_argument("--expert-episodes", type=int, help="expert baseline episodes (default: all eval seeds)")
@@ -428,7 +470,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--overwrite", action="store_true")
     p.epilog = (
         "Any --policy.FIELD=VALUE is passed to lerobot-train for round 0, after the recipe's own policy "
-        "flags (e.g. --policy.n_obs_steps=1 --policy.token_norm=layer for the paper's configuration)."
+        "flags (e.g. --policy.n_obs_steps=1 --policy.token_norm=layer --policy.scheduler=constant "
+        "--policy.dropout=0.5 for the paper's configuration)."
     )
     return p
 
@@ -452,6 +495,7 @@ def recipe_from(args: argparse.Namespace) -> Recipe:
         "dagger_rounds": args.dagger_rounds,
         "dagger_episodes": args.dagger_episodes,
         "dagger_steps": args.dagger_steps,
+        "dagger_expert_episodes": args.dagger_expert_episodes,
         "noise": args.noise,
         "noop_max": args.noop_max,
         "keep_frozen": args.keep_frozen or None,
@@ -508,9 +552,13 @@ def main(argv: list[str] | None = None) -> None:
     # 4. DAgger: the latest policy plays, the expert labels, the data grow, training continues.
     for r in range(1, recipe.dagger_rounds + 1):
         played = dagger_stage(job, r, ckpt)
-        prev_frames = size["frames"]
-        size = convert_stage(job, job.demos, job.dataset(r), f"round{r}")
-        new = size["frames"] - prev_frames
+        from dataset_tools.agc_record import existing_ids
+
+        ids = round_trajectories(
+            existing_ids(job.demos, GAME), recipe.episodes, recipe.dagger_expert_episodes
+        )
+        size = convert_stage(job, job.demos, job.dataset(r), f"round{r}", ids)
+        new = played["training_frames"]
         steps = recipe.dagger_steps
         job.rounds.append({"round": r, "frames": size["frames"], "new_frames": new, "steps": steps})
         job.rounds[-1]["played"] = played

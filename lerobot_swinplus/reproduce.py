@@ -1,6 +1,6 @@
 """Table 4 of the paper on our data: every backbone, the same split, budget, seeds and game protocol.
 
-    swinplus-table4 --dataset.root runs/main/dataset --output runs/table4 --docs docs
+    swinplus-table4 --dataset.root runs/main/data/round0 --output runs/table4 --docs docs
 
 For each backbone (`swinplus`, `swin`, `vit`, `dt`) and each training seed it runs
 `lerobot-train --policy.type=swinplus --policy.backbone=B --seed=S` on the same dataset and
@@ -329,7 +329,9 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--dataset.root", dest="dataset_root", type=Path, default=Path("runs/main/dataset"))
+    parser.add_argument(
+        "--dataset.root", dest="dataset_root", type=Path, default=Path("runs/main/data/round0")
+    )
     parser.add_argument("--dataset.repo_id", dest="repo_id", default=REPO_ID)
     parser.add_argument(
         "--agc-root", type=Path, help="convert this AGC release (agc-to-lerobot) and use it as the dataset"

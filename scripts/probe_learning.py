@@ -53,24 +53,29 @@ def load(root: str, n_train: int) -> tuple[torch.Tensor, ...]:
     def previous(idx: np.ndarray) -> np.ndarray:  # lerobot repeats an episode's first frame
         return np.array([i - 1 if i > 0 and episode[i - 1] == episode[i] else i for i in idx])
 
-    def frames(idx: np.ndarray) -> torch.Tensor:
-        return torch.stack([ds[int(i)]["observation.image"] for i in idx])
-
-    raw = {
-        k: frames(v)
-        for k, v in (("tr", train), ("te", held), ("ptr", previous(train)), ("pte", previous(held)))
-    }
     step = SwinPlusPreprocessorStep()
-    step.background, step.mean, step.std = compute_background(raw["tr"][:: max(1, len(train) // 512)])
+    sample = train[:: max(1, len(train) // 512)]
+    step.background, step.mean, step.std = compute_background(
+        torch.stack([ds[int(i)]["observation.image"] for i in sample])
+    )
 
-    def pre(x: torch.Tensor) -> torch.Tensor:
-        chunks = [
-            step.observation({"observation.image": x[i : i + 256]})["observation.image"]
-            for i in range(0, len(x), 256)
-        ]
+    def pre(idx: np.ndarray) -> torch.Tensor:
+        """Preprocessed `(N, 3, 252, 234)` frames, kept in bfloat16 (a float32 copy of 10,000
+        frames would take 7 GB); the raw screens are read and dropped 256 at a time."""
+        chunks = []
+        for i in range(0, len(idx), 256):
+            raw = torch.stack([ds[int(j)]["observation.image"] for j in idx[i : i + 256]])
+            chunks.append(step.observation({"observation.image": raw})["observation.image"].bfloat16())
         return torch.cat(chunks)
 
-    return pre(raw["tr"]), pre(raw["ptr"]), action[train], pre(raw["te"]), pre(raw["pte"]), action[held]
+    return (
+        pre(train),
+        pre(previous(train)),
+        action[train],
+        pre(held),
+        pre(previous(held)),
+        action[held],
+    )
 
 
 def main() -> None:
@@ -107,7 +112,7 @@ def main() -> None:
         for it in range(1, args.steps + 1):
             policy.train()
             b = torch.randint(len(y_tr), (bs,), generator=gen)
-            x = torch.stack([p_tr[b], x_tr[b]], 1) if two else x_tr[b]
+            x = (torch.stack([p_tr[b], x_tr[b]], 1) if two else x_tr[b]).float()
             loss, _ = policy.forward({"observation.image": x, "action": y_tr[b][:, None]})
             opt.zero_grad()
             loss.backward()
@@ -122,7 +127,7 @@ def main() -> None:
                             torch.stack([p_te[i : i + 128], x_te[i : i + 128]], 1)
                             if two
                             else x_te[i : i + 128]
-                        )
+                        ).float()
                         logits = combine_heads(
                             policy.model(policy.image_input(x))
                             if not cnn

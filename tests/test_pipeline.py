@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from lerobot_swinplus.pipeline import SCALES, Recipe, steps_for
+from lerobot_swinplus.pipeline import SCALES, Recipe, round_trajectories, steps_for
 from lerobot_swinplus.stages import parse_train_log, train_command
 
 BIN = Path(sys.executable).parent
@@ -51,6 +51,20 @@ def test_recipes_validate() -> None:
     with pytest.raises(ValueError, match="noise"):
         Recipe("x", episodes=1, epochs=1.0, noise=2.0)
     assert steps_for(100, 1.0, 16) == 7 and steps_for(1, 0.1, 16) == 1
+    with pytest.raises(ValueError, match="dagger_expert_episodes"):
+        Recipe("x", episodes=4, epochs=1.0, dagger_expert_episodes=5)
+    with pytest.raises(ValueError, match="steps"):
+        Recipe("x", episodes=4, epochs=1.0, steps=0)
+
+
+def test_a_dagger_round_keeps_every_dagger_episode_and_spread_expert_ones() -> None:
+    recorded = list(range(40))  # 32 expert episodes, then two rounds of 4 DAgger episodes
+    assert round_trajectories(recorded, 32, None) is None  # plain aggregation: everything
+    ids = round_trajectories(recorded, 32, 8)
+    assert ids[8:] == list(range(32, 40)) and len(ids) == 16
+    assert ids[:8] == [0, 4, 9, 13, 18, 22, 27, 31]  # first to last, evenly
+    assert round_trajectories(recorded, 32, 32) == recorded
+    assert round_trajectories([0, 1, 2], 2, 1) == [0, 2]
 
 
 @pytest.mark.slow

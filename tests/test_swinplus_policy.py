@@ -30,6 +30,7 @@ from lerobot_swinplus.processor_swinplus import SwinPlusPreprocessorStep
         ({"token_norm": "batch"}, "token_norm"),
         ({"token_norm": "none", "backbone": "vit"}, "token_norm"),
         ({"scheduler": "step"}, "scheduler"),
+        ({"action_selection": "greedy"}, "action_selection"),
     ],
 )
 def test_invalid_config_raises(kwargs: dict, field: str) -> None:
@@ -149,6 +150,22 @@ def test_select_action_shape_and_dtype() -> None:
     action = policy.select_action({"observation.image": torch.randn(3, 3, 252, 234)})
     assert action.shape == (3, 1) and action.dtype == torch.int64
     assert ((action >= 0) & (action < 4)).all()
+
+
+def test_sampled_actions_follow_the_softmax(monkeypatch: pytest.MonkeyPatch) -> None:
+    """`action_selection="sample"` draws each class about as often as the softmax of the chosen
+    logits says; argmax always gives the most likely class."""
+    probs = torch.tensor([0.1, 0.6, 0.3, 0.0])
+    logits = probs.clamp_min(1e-9).log().expand(4000, -1)
+    batch = {"observation.image": torch.zeros(4000, 3, 252, 234)}
+    torch.manual_seed(0)
+    for selection in ("argmax", "sample"):
+        policy = SwinPlusPolicy(make_config(action_selection=selection)).eval()
+        monkeypatch.setattr(policy, "action_logits", lambda _batch: logits)
+        actions = policy.select_action(batch)[:, 0]
+        share = torch.bincount(actions, minlength=4).float() / len(actions)
+        expected = probs if selection == "sample" else torch.tensor([0.0, 1.0, 0.0, 0.0])
+        assert torch.allclose(share, expected, atol=0.03), (selection, share)
 
 
 def test_preprocessor_step_eq1() -> None:
