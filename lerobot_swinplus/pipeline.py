@@ -391,26 +391,26 @@ def data_facts(job: Job, expert: dict) -> dict:
     }
 
 
-def _heldout_episodes(dataset: Path, split: float) -> list[int]:
+def _split(dataset: Path, split: float) -> tuple[list[int], list[int]]:
+    """Episode lengths of `dataset` and the episodes lerobot-train holds out for `split`, from one read
+    of its metadata."""
     from lerobot.datasets import LeRobotDatasetMetadata
 
     from .validation import heldout_episodes
 
-    return heldout_episodes(LeRobotDatasetMetadata(REPO_ID, root=dataset), split)
+    meta = LeRobotDatasetMetadata(REPO_ID, root=dataset)
+    return list(meta.episodes["length"]), heldout_episodes(meta, split)
 
 
 def _train_frames(dataset: Path, split: float) -> int:
-    from lerobot.datasets import LeRobotDatasetMetadata
-
-    meta = LeRobotDatasetMetadata(REPO_ID, root=dataset)
-    held = set(_heldout_episodes(dataset, split))
-    return sum(n for e, n in enumerate(meta.episodes["length"]) if e not in held)
+    lengths, held = _split(dataset, split)
+    return sum(n for e, n in enumerate(lengths) if e not in held)
 
 
 def agc_facts(job: Job, split: float) -> dict:
     """The report's data section for a converted AGC release (lerobot-train's split holds out)."""
     size = dataset_size(job.dataset(0))
-    held = _heldout_episodes(job.dataset(0), split)
+    lengths, held = _split(job.dataset(0), split)
     return {
         "source": f"AGC release at {job.args.agc_root}",
         "expert_episodes": size["episodes"],
@@ -419,18 +419,12 @@ def agc_facts(job: Job, split: float) -> dict:
         "expert_frozen": 0,
         "expert_frames": size["frames"],
         "max_common_prefix": "not measured",
-        "heldout_frames": sum(_lengths(job.dataset(0))[e] for e in held),
+        "heldout_frames": sum(lengths[e] for e in held),
         "heldout_episodes": len(held),
         "heldout_seed": "-",
         "heldout_phase": f"lerobot-train's eval_split={split}",
         "heldout_repeated": "not measured",
     }
-
-
-def _lengths(dataset: Path) -> list[int]:
-    from lerobot.datasets import LeRobotDatasetMetadata
-
-    return list(LeRobotDatasetMetadata(REPO_ID, root=dataset).episodes["length"])
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -550,10 +544,10 @@ def main(argv: list[str] | None = None) -> None:
     ckpt = train_stage(job, 0, steps, init=None, eval_split=split)
 
     # 4. DAgger: the latest policy plays, the expert labels, the data grow, training continues.
+    from dataset_tools.agc_record import existing_ids
+
     for r in range(1, recipe.dagger_rounds + 1):
         played = dagger_stage(job, r, ckpt)
-        from dataset_tools.agc_record import existing_ids
-
         ids = round_trajectories(
             existing_ids(job.demos, GAME), recipe.episodes, recipe.dagger_expert_episodes
         )
@@ -569,7 +563,7 @@ def main(argv: list[str] | None = None) -> None:
     from .validation import head_accuracies
 
     if args.agc_root:
-        heldout = head_accuracies(ckpt, REPO_ID, job.dataset(0), _heldout_episodes(job.dataset(0), split))
+        heldout = head_accuracies(ckpt, REPO_ID, job.dataset(0), _split(job.dataset(0), split)[1])
     else:
         episodes = list(range(dataset_size(job.heldout_dataset)["episodes"]))
         heldout = head_accuracies(ckpt, REPO_ID, job.heldout_dataset, episodes)
