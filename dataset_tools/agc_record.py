@@ -182,7 +182,7 @@ def noop_frames_for(seed: int, noop_max: int, phases: Sequence[int] = ALL_PHASES
     return int(choices[np.random.default_rng([seed, 0]).integers(len(choices))])
 
 
-def _discard(root: Path, game: str, traj_id: int) -> None:
+def discard_trajectory(root: Path, game: str, traj_id: int) -> None:
     """Remove a trajectory's files and screens (an unfinished or replaced episode)."""
     tpath = trajectory_path(root, game, traj_id)
     tpath.unlink(missing_ok=True)
@@ -235,7 +235,7 @@ class Recorder:
         from lerobot_swinplus.expert.episodes import labelled_actor, run_episode
 
         s, game = self.settings, self.settings.game
-        _discard(root, game, traj_id)  # stale files of a crashed run, or an id being overwritten
+        discard_trajectory(root, game, traj_id)  # stale files of a crashed run, or an id being overwritten
         sdir = screens_dir(root, game, traj_id)
         sdir.mkdir(parents=True)
         if self.player is not None:
@@ -282,7 +282,7 @@ class Recorder:
             write_trajectory_text(root, game, traj_id, rows)
         except BaseException:
             # KeyboardInterrupt above all: an episode is on disk whole or not at all.
-            _discard(root, game, traj_id)
+            discard_trajectory(root, game, traj_id)
             raise
         finally:
             bar.close()
@@ -434,7 +434,7 @@ def record(
         # Workers see the same Ctrl-C and remove their unfinished episodes; finished ones stay.
         for traj_id, _ in jobs:
             if traj_id not in {f["traj_id"] for f in finished}:
-                _discard(root, game, traj_id)
+                discard_trajectory(root, game, traj_id)
         raise RecordingInterrupted(sorted(finished, key=lambda f: f["traj_id"])) from None
     return sorted(finished, key=lambda f: f["traj_id"])
 

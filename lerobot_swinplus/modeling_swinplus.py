@@ -14,8 +14,6 @@ backbone reads a context of frames, returns-to-go and previous actions: from LeR
 indices in training, from a queue of the episode's past steps in `select_action`.
 """
 
-from __future__ import annotations
-
 from typing import Any
 
 import torch
@@ -251,13 +249,28 @@ class SwinPlusPolicy(PreTrainedPolicy):
         expected = self.config.in_channels * self.config.n_obs_steps
         x = image.flatten(1, 2) if image.dim() == 5 else image
         if x.dim() != 4 or x.shape[1] != expected or tuple(x.shape[-2:]) != tuple(self.config.input_size):
-            raise ValueError(
-                f"swinplus expects its preprocessor's output, (B, {self.config.n_obs_steps}, "
-                f"{self.config.in_channels}, {self.config.input_size[0]}, {self.config.input_size[1]}) "
-                f"or (B, {expected}, ...), got {tuple(image.shape)}; build the preprocessor with "
-                "make_pre_post_processors(policy.config, pretrained_path=CKPT)"
-            )
+            raise ValueError(self._shape_message(f"(B, {self.config.n_obs_steps}, ", image))
         return x
+
+    def check_frame(self, frame: Tensor) -> None:
+        """Refuse anything but one preprocessed frame `(B, 3, H, W)` per game, with how to build it
+        (a raw env observation would otherwise die deep in the patch encoder)."""
+        cfg = self.config
+        if (
+            frame.dim() != 4
+            or frame.shape[1] != cfg.in_channels
+            or tuple(frame.shape[-2:]) != tuple(cfg.input_size)
+        ):
+            raise ValueError(self._shape_message("(B, ", frame))
+
+    def _shape_message(self, lead: str, got: Tensor) -> str:
+        cfg = self.config
+        return (
+            f"swinplus expects its preprocessor's output {lead}{cfg.in_channels}, {cfg.input_size[0]}, "
+            f"{cfg.input_size[1]}) float, got {tuple(got.shape)}; build the preprocessor with "
+            "make_pre_post_processors(policy.config, pretrained_path=CKPT) and pass it the observation "
+            "(lerobot.envs.utils.preprocess_observation for a raw env observation)"
+        )
 
     def head_logits(self, batch: dict[str, Tensor]) -> list[Tensor]:
         """Logits of every head, `num_block_outputs` tensors of shape `(B, K)` (training batches)."""
@@ -309,6 +322,7 @@ class SwinPlusPolicy(PreTrainedPolicy):
         which `select_action` extends.
         """
         frame = batch[self.config.image_key]
+        self.check_frame(frame)
         if self.config.backbone == "dt":
             logits = self.model(*self.dt_inference_inputs(frame))
         elif self.config.n_obs_steps > 1:

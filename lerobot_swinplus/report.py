@@ -61,6 +61,70 @@ def plot_scores(scores: dict[str, list[float]], path: Path) -> None:
     plt.close(fig)
 
 
+def plot_filmstrip(log: dict[str, np.ndarray], path: Path, title: str, frames: int = 8) -> None:
+    """Up to `frames` screens of one logged episode, evenly spaced from the start to the last
+    screen, each with its decision index and the score so far (`episode_log.read_episode_logs`)."""
+    plt = _pyplot()
+    n = len(log["snapshot_steps"])
+    k = min(frames, n)
+    picks = sorted({round(i * (n - 1) / max(1, k - 1)) for i in range(k)})
+    fig, axes = plt.subplots(1, len(picks), figsize=(1.9 * len(picks), 3.1), squeeze=False)
+    for ax, i in zip(axes[0], picks, strict=True):
+        ax.imshow(log["snapshots"][i])
+        ax.set_title(f"t={log['snapshot_steps'][i]}\nscore {log['running_score'][i]:.0f}", fontsize=8)
+        ax.axis("off")
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def plot_actions(fractions: dict[str, list[float]], names: list[str], path: Path) -> None:
+    """Share of decisions per class, one bar group per class, one bar per agent."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    width = 0.8 / max(1, len(fractions))
+    x = np.arange(len(names))
+    for j, (agent, frac) in enumerate(fractions.items()):
+        ax.bar(x + (j - (len(fractions) - 1) / 2) * width, frac, width, label=agent)
+    ax.set_xticks(x, names)
+    ax.set(ylabel="share of decisions", title="actions pressed over the evaluation episodes (same seeds)")
+    ax.grid(alpha=0.3, axis="y")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _watch_lines(watch: dict[str, Any]) -> list[str]:
+    """The report section that shows what the agent does: filmstrips, actions, videos."""
+    lines = ["## What the agent does", ""]
+    for strip in watch["filmstrips"]:
+        lines += [
+            f"{strip['label'].capitalize()} evaluated episode: seed {strip['seed']}, score {strip['score']:.0f}, "
+            f"{strip['decisions']} decisions.",
+            "",
+            f"![{strip['label']} episode]({strip['file']})",
+            "",
+        ]
+    lines += ["![actions](actions.png)", ""]
+    shares = ", ".join(
+        f"{agent}: " + " ".join(f"{n} {f:.0%}" for n, f in zip(watch["action_names"], frac, strict=True))
+        for agent, frac in watch["actions"].items()
+    )
+    lines += [f"Share of decisions per action ({shares}).", ""]
+    if watch["videos"]:
+        lines.append(
+            "lerobot-eval's videos (its first episodes): "
+            + ", ".join(f"[seed {v['seed']} ({v['score']:.0f})]({v['file']})" for v in watch["videos"])
+            + "."
+        )
+        lines.append("")
+    if watch.get("mismatch"):
+        lines += [f"Warning: the env's episode logs and lerobot-eval disagree on {watch['mismatch']}.", ""]
+    return lines
+
+
 def _score_row(name: str, st: dict[str, float]) -> str:
     return f"| {name} | {st['n']} | {st['mean']:.1f} | {st['std']:.1f} | {st['min']:.0f} | {st['max']:.0f} |"
 
@@ -148,7 +212,10 @@ def write_report(out: Path, info: dict[str, Any]) -> Path:
             f"{per[k][i]:.0f}" if i < len(per[k]) else "-" for k in ("policy", "random", "expert")
         )
         lines.append(f"- {seed}: {row}")
-    lines += ["", ANCHORS, ""]
+    lines.append("")
+    if info.get("watch"):
+        lines += _watch_lines(info["watch"])
+    lines += [ANCHORS, ""]
     path = out / "report.md"
     path.write_text("\n".join(lines))
     (out / "report.json").write_text(json.dumps(info, indent=2))

@@ -11,6 +11,7 @@ import json
 import logging
 import os
 import re
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -39,19 +40,52 @@ def stage_env(threads: int | None = None) -> dict[str, str]:
 
 
 def start(cmd: list[str], log_file: Path, threads: int | None = None) -> subprocess.Popen:
-    """Start a stage in the background, its output going to `log_file`."""
-    logger.info("$ %s", " ".join(cmd))
+    """Start a stage in the background, its output going to `log_file` (whose first line is the
+    command)."""
+    logger.debug("$ %s", " ".join(cmd))
     with open(log_file, "w") as f:
-        return subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT, text=True, env=stage_env(threads))
+        f.write(f"$ {' '.join(cmd)}\n")
+        f.flush()
+        proc = subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT, text=True, env=stage_env(threads))
+    _LIVE.add(proc)
+    return proc
+
+
+# The stages running now, stopped by `stop_all` when the job is interrupted.
+_LIVE: set[subprocess.Popen] = set()
+
+
+def stop_all(timeout: float = 30.0) -> None:
+    """Interrupt every running stage (SIGINT, so agc-record removes its unfinished episodes), then
+    terminate what is still running after `timeout` seconds."""
+    for proc in list(_LIVE):
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+    for proc in list(_LIVE):
+        try:
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        _LIVE.discard(proc)
 
 
 def finish(proc: subprocess.Popen, log_file: Path) -> str:
-    """Wait for a stage; fail with the tail of its log on error."""
+    """Wait for a stage; fail with the command's name and the last lines of its log on error."""
     code = proc.wait()
+    _LIVE.discard(proc)
     text = log_file.read_text()
     if code != 0:
-        raise SystemExit(f"stage failed ({code}): {' '.join(proc.args)}\n--- {log_file} ---\n{text[-4000:]}")
+        raise SystemExit(
+            f"{Path(proc.args[0]).name} failed (exit {code}); the last lines of {log_file}:\n{log_tail(text)}"
+        )
     return text
+
+
+def log_tail(text: str, lines: int = 25) -> str:
+    """The last `lines` non-empty lines of a log, each progress-bar line reduced to its last redraw."""
+    rows = [row.rsplit("\r", 1)[-1] for row in text.split("\n")]
+    return "\n".join([r for r in rows if r.strip()][-lines:])
 
 
 def run(cmd: list[str], log_file: Path, threads: int | None = None) -> str:
@@ -105,11 +139,15 @@ def eval_command(
     seed: int,
     max_episode_steps: int | None = None,
     batch_size: int = 1,
+    episode_log_dir: Path | None = None,
 ) -> list[str]:
     """`lerobot-eval` with the project's game protocol: Ms. Pac-Man through `--env.type=atari`,
     episode i reset with seed `seed + i` (whatever `batch_size`, lerobot-eval's vector envs), full
-    games unless `max_episode_steps`."""
+    games unless `max_episode_steps`; with `episode_log_dir` the env logs every episode there
+    (`envs.episode_log`)."""
     cap = [f"--env.max_episode_steps={max_episode_steps}"] if max_episode_steps else []
+    if episode_log_dir is not None:
+        cap.append(f"--env.episode_log_dir={episode_log_dir}")
     return [
         bin_path("lerobot-eval"),
         f"--policy.path={ckpt}",

@@ -159,3 +159,34 @@ def test_check_action_names() -> None:
     check_action_names(PAPER_ACTIONS, list(PAPER_ACTIONS))
     with pytest.raises(ValueError, match="wrong buttons"):
         check_action_names(["UP", "LEFT", "RIGHT", "DOWN"], PAPER_ACTIONS)
+
+
+def test_episode_log_records_what_was_pressed_and_seen(tmp_path) -> None:
+    """`episode_log_dir`: a seeded episode writes the classes pressed, the rewards and snapshots; a
+    TimeLimit cut (outside the env) is saved at the vector env's auto-reset, unseeded episodes not at all."""
+    from lerobot.envs.factory import make_env
+
+    from lerobot_swinplus.envs.episode_log import read_episode_logs
+
+    cfg = AtariEnvConfig(max_episode_steps=30, episode_log_dir=str(tmp_path / "log"), snapshot_every=10)
+    vec = make_env(cfg, n_envs=2)[cfg.type][0]
+    pressed, rewards = [], []
+    try:
+        obs, _ = vec.reset(seed=[7, 8])
+        first = obs["pixels"].copy()
+        for t in range(31):  # the 31st step auto-resets both (unseeded: not logged)
+            a = np.array([[t % 4], [(t + 1) % 4]], dtype=np.int64)
+            obs, r, *_ = vec.step(a)
+            if t < 30:
+                pressed.append(a[:, 0])
+                rewards.append(r)
+    finally:
+        vec.close()
+    logs = read_episode_logs(tmp_path / "log")
+    assert sorted(logs) == [7, 8]
+    for i, seed in enumerate((7, 8)):
+        log = logs[seed]
+        assert log["actions"].tolist() == [int(p[i]) for p in pressed]
+        assert log["score"] == pytest.approx(sum(float(r[i]) for r in rewards))
+        assert log["snapshot_steps"].tolist() == [0, 10, 20, 30] and not log["finished"]
+        assert np.array_equal(log["snapshots"][0], first[i]) and log["snapshots"].shape == (4, 210, 160, 3)

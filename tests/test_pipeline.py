@@ -5,13 +5,16 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
 
-from lerobot_swinplus.pipeline import SCALES, Recipe, round_trajectories, steps_for
+from lerobot_swinplus.pipeline_stages import round_trajectories
+from lerobot_swinplus.recipes import SCALES, Recipe, steps_for
 from lerobot_swinplus.stages import parse_train_log, train_command
 
 BIN = Path(sys.executable).parent
@@ -44,7 +47,7 @@ def test_train_command_continues_from_a_checkpoint(tmp_path: Path) -> None:
 
 
 def test_recipes_validate() -> None:
-    assert SCALES["default"].dagger_rounds >= 1 and "--policy.n_obs_steps=2" in SCALES["default"].policy_args
+    assert SCALES["long"].dagger_rounds >= 1 and "--policy.n_obs_steps=2" in SCALES["default"].policy_args
     assert SCALES["paper"].policy_args == () and SCALES["paper"].dagger_rounds == 0
     with pytest.raises(ValueError, match="dagger_rounds"):
         Recipe("x", episodes=1, epochs=1.0, dagger_rounds=-1)
@@ -112,3 +115,82 @@ def test_main_job_tiny(tmp_path: Path) -> None:
     assert "| swinplus | 2 |" in report and "| expert | 2 |" in report and "Held-out accuracy" in report
     assert "| 1 |" in report  # the DAgger round's row
     assert (out / "curves.png").stat().st_size > 0 and (out / "scores.png").stat().st_size > 0
+
+    # The console: every stage's start and end line, then the score table.
+    for stage in STAGES:
+        assert f"> {stage}:" in proc.stdout and f"= {stage} done in" in proc.stdout, stage
+    assert "| swinplus | 2 |" in proc.stdout and f"report: {out / 'report.md'}" in proc.stdout
+    assert "Traceback" not in proc.stdout + proc.stderr
+
+    # What the agent does: filmstrips of the best and worst episode, actions, lerobot-eval's videos.
+    watch = info["watch"]
+    assert [s["label"] for s in watch["filmstrips"]] == ["best", "worst"] and watch["mismatch"] == ""
+    for strip in watch["filmstrips"]:
+        assert (out / strip["file"]).stat().st_size > 0 and f"]({strip['file']})" in report
+        assert strip["score"] in info["per_episode"]["policy"]
+    assert set(watch["actions"]) == {"swinplus", "expert", "random"}
+    assert all(abs(sum(f) - 1) < 1e-9 for f in watch["actions"].values())
+    assert (out / "actions.png").stat().st_size > 0 and "![actions](actions.png)" in report
+    assert [v["seed"] for v in watch["videos"]] == [1000, 1001]
+    assert all((out / v["file"]).is_file() and f"]({v['file']})" in report for v in watch["videos"])
+
+
+STAGES = (
+    "record",
+    "convert heldout",
+    "convert round0",
+    "train round 0",
+    "dagger round 1",
+    "convert round1",
+    "train round 1",
+    "held-out accuracy",
+    "evaluate",
+    "report",
+)
+
+
+@pytest.mark.slow
+def test_an_interrupted_job_resumes_after_its_last_completed_stage(tmp_path: Path) -> None:
+    """SIGTERM during training keeps the completed stages and prints the resume command; `--resume`
+    with other flags is refused; `--resume` repeats neither recording nor conversion and completes
+    the report."""
+    out = tmp_path / "run"
+    flags = ["--output", str(out), "--scale", "tiny", "--dagger-rounds", "0", "--eval-episodes", "2"]
+    flags += ["--max-episode-steps", "60"]
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled"}
+    cmd = [str(BIN / "swinplus-pipeline"), *flags]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    train_log = out / "logs" / "train_round0.log"
+    deadline = time.monotonic() + 600
+    while not (train_log.exists() and "Training" in train_log.read_text()):
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < deadline, "training never started"
+        time.sleep(0.5)
+    proc.send_signal(signal.SIGTERM)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stdout[-2000:] + stderr[-2000:]
+    assert f"continue with\n  swinplus-pipeline {' '.join(flags)} --resume" in stderr
+    assert "! train round 0 interrupted" in stdout
+    state = json.loads((out / "job.json").read_text())
+    assert list(state["done"]) == ["record", "convert_heldout", "convert_round0"]
+    kept = [
+        out / "logs" / "record.log",
+        out / "logs" / "convert_round0.log",
+        out / "data" / "round0" / "meta" / "info.json",
+    ]
+    mtimes = [p.stat().st_mtime_ns for p in kept]
+
+    other = subprocess.run(
+        [*cmd, "--steps", "7", "--resume"], capture_output=True, text=True, env=env, timeout=120
+    )
+    assert other.returncode != 0 and "--steps (was None, now 7)" in other.stderr
+
+    done = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, env=env, timeout=900)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    assert [p.stat().st_mtime_ns for p in kept] == mtimes  # recording and conversion not repeated
+    assert "> record:" not in done.stdout and "> convert round0:" not in done.stdout
+    assert "> train round 0:" in done.stdout and "= report done in" in done.stdout
+    info = json.loads((out / "report.json").read_text())
+    assert [r["round"] for r in info["rounds"]] == [0] and info["rounds"][0]["train_s"] > 0
+    assert all(s["n"] == 2 for s in info["scores"].values()) and info["watch"]["filmstrips"]
+    assert (out / "report.md").read_text().count("## Game score") == 1

@@ -15,6 +15,7 @@ The ALE v5 protocol is kept unless overridden: frameskip 4, sticky actions 0.25,
 from __future__ import annotations
 
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import ale_py
@@ -23,6 +24,8 @@ import numpy as np
 from gymnasium import spaces
 
 from dataset_tools.agc_layout import ALE_ACTION_IDS, PAPER_ACTIONS
+
+from .episode_log import EpisodeLog
 
 gym.register_envs(ale_py)
 
@@ -57,6 +60,8 @@ class AtariEnv(gym.Env):
         obs_type: str = "pixels",
         render_mode: str | None = "rgb_array",
         fps: int = DEFAULT_FPS,
+        episode_log_dir: str | Path | None = None,
+        snapshot_every: int = 250,
     ) -> None:
         if obs_type != "pixels":
             raise ValueError(f"obs_type must be 'pixels', got {obs_type!r}")
@@ -83,6 +88,11 @@ class AtariEnv(gym.Env):
         # ALE ids of the full 18-action set (the ids AGC trajectories store), per class index.
         self.ale_action_ids: tuple[int, ...] = tuple(ALE_ACTION_IDS[n] for n in self.action_names)
         self.action_space = spaces.Discrete(len(self.action_names))
+        if snapshot_every < 1:
+            raise ValueError(f"snapshot_every must be >= 1, got {snapshot_every}")
+        self.episode_log_dir = Path(episode_log_dir) if episode_log_dir else None
+        self.snapshot_every = snapshot_every
+        self._log: EpisodeLog | None = None
         screen_shape = self._ale_env.observation_space.shape
         self.observation_space = spaces.Dict(
             {"pixels": spaces.Box(low=0, high=255, shape=screen_shape, dtype=np.uint8)}
@@ -115,7 +125,11 @@ class AtariEnv(gym.Env):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         super().reset(seed=seed)
+        self._save_log(finished=False)  # an episode cut by a TimeLimit outside this env
         screen, info = self._ale_env.reset(seed=seed, options=options)
+        if self.episode_log_dir is not None and seed is not None:
+            self._log = EpisodeLog(seed, self.snapshot_every)
+            self._log.start(screen)
         return {"pixels": screen}, self._clean_info(info)
 
     def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
@@ -126,6 +140,10 @@ class AtariEnv(gym.Env):
         # A game has a score, not a success. Saying so explicitly matters: lerobot-eval 0.6.1 reads a
         # missing `is_success` as `bool([False, ...])`, i.e. a 100 % success rate.
         info["is_success"] = False
+        if self._log is not None:
+            self._log.add(k, float(reward), screen)
+            if terminated or truncated:
+                self._save_log(finished=bool(terminated))
         return {"pixels": screen}, float(reward), bool(terminated), bool(truncated), info
 
     def idle(self, frames: int) -> dict[str, np.ndarray]:
@@ -147,7 +165,13 @@ class AtariEnv(gym.Env):
         return self.ale.getScreenRGB()
 
     def close(self) -> None:
+        self._save_log(finished=False)
         self._ale_env.close()
+
+    def _save_log(self, finished: bool) -> None:
+        if self._log is not None and self.episode_log_dir is not None:
+            self._log.save(self.episode_log_dir, finished)
+        self._log = None
 
     @staticmethod
     def _clean_info(info: dict[str, Any]) -> dict[str, Any]:

@@ -45,6 +45,8 @@ class AtariEnvConfig(EnvConfig):
         max_num_frames_per_episode: ALE's own episode cap in emulator frames.
         action_names: the policy's classes in index order (ALE names).
         obs_type: only `pixels` (`{"pixels": (210, 160, 3) uint8}` -> `observation.image`).
+        episode_log_dir: when set, every seeded episode writes `seed_<seed>.npz` there: the classes
+            pressed, the rewards, and a screen every `snapshot_every` decisions (see `episode_log`).
     """
 
     task: str | None = "MsPacman-v5"
@@ -56,6 +58,8 @@ class AtariEnvConfig(EnvConfig):
     max_num_frames_per_episode: int = ALE_MAX_FRAMES
     action_names: list[str] = field(default_factory=lambda: list(PAPER_ACTIONS))
     obs_type: str = "pixels"
+    episode_log_dir: str | None = None
+    snapshot_every: int = 250
     render_mode: str = "rgb_array"
     features: dict[str, PolicyFeature] = field(
         default_factory=lambda: {
@@ -70,6 +74,8 @@ class AtariEnvConfig(EnvConfig):
             raise ValueError(f"atari env supports obs_type='pixels' only, got {self.obs_type!r}")
         if self.frameskip < 1:
             raise ValueError(f"frameskip must be >= 1, got {self.frameskip}")
+        if self.snapshot_every < 1:
+            raise ValueError(f"snapshot_every must be >= 1, got {self.snapshot_every}")
         if self.max_episode_steps is not None and self.max_episode_steps < 1:
             raise ValueError(f"max_episode_steps must be >= 1, got {self.max_episode_steps}")
         self.action_names = [str(n) for n in self.action_names]
@@ -93,6 +99,8 @@ class AtariEnvConfig(EnvConfig):
             "obs_type": self.obs_type,
             "render_mode": self.render_mode,
             "fps": self.fps,
+            "episode_log_dir": self.episode_log_dir,
+            "snapshot_every": self.snapshot_every,
             # gym.make wraps the env in a TimeLimit (lerobot-eval reads its `_max_episode_steps`).
             "max_episode_steps": self.time_limit,
         }

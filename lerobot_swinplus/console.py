@@ -1,0 +1,133 @@
+"""What the jobs print while they run: a line when a stage starts (its name, what it runs, its log
+file), a live progress line read from the stage's log (training step, loss, ETA; a progress bar's
+count) and a line when it ends (elapsed time and its key figure).
+
+On a terminal the live line is redrawn in place every second; into a file or a pipe it is printed
+every `HEARTBEAT_S` seconds, so no half minute passes without a line either way.
+"""
+
+from __future__ import annotations
+
+import re
+import sys
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import TextIO
+
+HEARTBEAT_S = 15.0
+_TAIL_BYTES = 16_384
+
+
+def clock(seconds: float) -> str:
+    """`m:ss` (or `h:mm:ss`) for a duration in seconds."""
+    s = int(round(seconds))
+    h, rest = divmod(s, 3600)
+    return f"{h}:{rest // 60:02d}:{rest % 60:02d}" if h else f"{rest // 60}:{rest % 60:02d}"
+
+
+# A tqdm bar as it lands in a log file: "desc:  40%|####      | 12/30 [01:02<01:33, 5.1s/it]".
+_BAR = re.compile(r"(?:([^\r\n|]*?):\s*)?\d+%\|[^|\r\n]*\|\s*(\d+)/(\d+)\s*\[([^<\]\r\n]*)<([^,\]\r\n]*)")
+_TRAIN = re.compile(r" step:(\S+) .*? loss:(-?[0-9.]+).* acc:([0-9.]+)")
+
+
+def bar_progress(text: str) -> str | None:
+    """The last tqdm bar in `text`: `desc n/total, eta m:ss`."""
+    bars = _BAR.findall(text)
+    if not bars:
+        return None
+    desc, n, total, _, eta = bars[-1]
+    return f"{(desc.strip() + ' ') if desc.strip() else ''}{n}/{total}, eta {eta.strip()}"
+
+
+def train_progress(text: str) -> str | None:
+    """lerobot-train's log: its `Training` bar (step/total, eta) and the last logged loss and accuracy."""
+    bar = bar_progress(text)
+    rows = _TRAIN.findall(text)
+    if rows:
+        _, loss, acc = rows[-1]
+        return f"{bar or 'Training'}, loss {float(loss):.3f}, acc {float(acc):.3f}"
+    return bar
+
+
+class Stage:
+    """One stage on the console: `with Stage(...) as st: ...; st.done("figure")`.
+
+    Args:
+        name: what the stage is called in the lines (`train round 0`).
+        what: the command or work it runs (`lerobot-train, 2,300 steps`).
+        log_file: where its full output goes (named on the start line), also what `progress` reads.
+        progress: turns the tail of the log into the live line, or None (elapsed time only).
+    """
+
+    def __init__(
+        self,
+        name: str,
+        what: str,
+        log_file: Path | None = None,
+        progress: Callable[[str], str | None] | None = None,
+        stream: TextIO | None = None,
+    ) -> None:
+        self.name, self.what, self.log_file, self.progress = name, what, log_file, progress
+        self.stream = stream or sys.stdout
+        self.tty = self.stream.isatty()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._summary: str | None = None
+        self.t0 = time.perf_counter()
+
+    def __enter__(self) -> Stage:
+        log = f" (log: {self.log_file})" if self.log_file else ""
+        self._print(f"> {self.name}: {self.what}{log}")
+        self.t0 = time.perf_counter()
+        self._thread = threading.Thread(target=self._watch, daemon=True)
+        self._thread.start()
+        return self
+
+    def done(self, summary: str) -> None:
+        """The stage's key figure for its end line."""
+        self._summary = summary
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join()
+        elapsed = clock(time.perf_counter() - self.t0)
+        if self.tty:
+            self.stream.write("\r\033[K")
+        if exc_type is None:
+            self._print(f"= {self.name} done in {elapsed}" + (f": {self._summary}" if self._summary else ""))
+        elif exc_type is KeyboardInterrupt:
+            self._print(f"! {self.name} interrupted after {elapsed}")
+        else:
+            self._print(f"! {self.name} failed after {elapsed}")
+
+    def _live(self) -> str:
+        line = None
+        if self.progress and self.log_file and self.log_file.exists():
+            try:
+                line = self.progress(self._read())
+            except (OSError, ValueError):
+                line = None
+        return f"  {self.name}: {line or 'running'} ({clock(time.perf_counter() - self.t0)} elapsed)"
+
+    def _read(self) -> str:
+        with open(self.log_file, "rb") as f:
+            f.seek(0, 2)
+            f.seek(max(0, f.tell() - _TAIL_BYTES))
+            return f.read().decode("utf-8", "replace")
+
+    def _watch(self) -> None:
+        last = time.perf_counter()
+        while not self._stop.wait(1.0):
+            if self.tty:
+                self.stream.write("\r\033[K" + self._live()[:200])
+                self.stream.flush()
+            elif time.perf_counter() - last >= HEARTBEAT_S:
+                self._print(self._live())
+                last = time.perf_counter()
+
+    def _print(self, line: str) -> None:
+        self.stream.write(f"{time.strftime('%H:%M:%S')} {line}\n")
+        self.stream.flush()

@@ -1,0 +1,119 @@
+"""The main job's recipes (`--scale`): how many demonstrations, steps and DAgger rounds, and the
+policy flags, for each budget."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Recipe:
+    """How a run is made: demonstrations, exploration, the policy, the training budget, DAgger."""
+
+    description: str
+    episodes: int  # expert episodes to record for training
+    epochs: float  # round 0: passes over the expert frames (unless `steps` is set)
+    policy_args: tuple[str, ...] = ()
+    noise: float = 0.0  # probability of a random press while recording (labels stay the expert's)
+    batch_size: int = 16
+    record_max_steps: int | None = None  # cap on decisions per recorded episode (None: to game over)
+    dagger_rounds: int = 0
+    dagger_episodes: int = 8  # episodes recorded per round
+    dagger_beta: float = 0.0  # probability that the expert presses in a DAgger episode
+    dagger_steps: int = 1000  # training steps per round
+    # Expert episodes kept beside all DAgger episodes in a round's dataset, evenly spaced over the
+    # recorded ones; None keeps them all (DAgger's plain aggregation, where a short round sees each
+    # new frame a fraction of a time).
+    dagger_expert_episodes: int | None = None
+    workers: int = 2  # recording processes
+    noop_max: int | None = None  # agc-record's longest no-op start (None: its default)
+    keep_frozen: bool = False  # label frozen boards with the held press instead of NOOP (an ablation)
+    steps: int | None = None  # round-0 training steps; fixes the budget whatever the frames recorded
+
+    def __post_init__(self) -> None:
+        for name in ("episodes", "batch_size", "workers", "dagger_episodes", "dagger_steps"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"`{name}` must be >= 1, got {getattr(self, name)}")
+        if self.epochs <= 0:
+            raise ValueError(f"`epochs` must be > 0, got {self.epochs}")
+        if self.dagger_expert_episodes is not None and not 1 <= self.dagger_expert_episodes <= self.episodes:
+            raise ValueError(
+                f"`dagger_expert_episodes` must be in [1, episodes={self.episodes}], got "
+                f"{self.dagger_expert_episodes}"
+            )
+        if self.steps is not None and self.steps < 1:
+            raise ValueError(f"`steps` must be >= 1, got {self.steps}")
+        if self.dagger_rounds < 0:
+            raise ValueError(f"`dagger_rounds` must be >= 0, got {self.dagger_rounds}")
+        if not (0.0 <= self.noise <= 1.0 and 0.0 <= self.dagger_beta <= 1.0):
+            raise ValueError(f"noise and dagger_beta must be in [0, 1], got {self.noise}, {self.dagger_beta}")
+
+
+# The measured recipe (docs/quality.md): no per-token LayerNorm, two frames, cosine learning rate,
+# dropout 0.1 instead of Table 3's 0.5 (which leaves the model underfitted within the budget).
+PLAYING_POLICY = (
+    "--policy.token_norm=none",
+    "--policy.n_obs_steps=2",
+    "--policy.scheduler=cosine",
+    "--policy.dropout=0.1",
+)
+
+SCALES = {
+    "default": Recipe(
+        "the best recipe measured for a 25-minute budget on 2 CPU cores (docs/quality.md)",
+        episodes=32,
+        epochs=1.0,
+        steps=2300,  # ~0.7 epoch of the ~56,000 frames; 10 min at ~4 steps/s
+        policy_args=PLAYING_POLICY,
+        noise=0.1,
+        # A DAgger round (8 episodes, 900 steps, ~6 min) measured 2,195 after the round-0 checkpoint's
+        # 2,344 (docs/quality.md): within this budget it buys nothing, so the default job has none.
+        dagger_rounds=0,
+        dagger_episodes=8,
+        dagger_steps=900,
+    ),
+    "long": Recipe(
+        "the same recipe with a 2-hour budget: twice the demonstrations, 7x the steps, one DAgger round",
+        episodes=64,
+        epochs=1.0,
+        steps=16000,  # ~2.3 epochs of the ~113,000 frames; ~67 min at ~4 steps/s
+        policy_args=PLAYING_POLICY,
+        noise=0.1,
+        dagger_rounds=1,
+        dagger_episodes=16,
+        dagger_steps=2500,
+    ),
+    # Table 3 / section 4.1: one frame, 9,216 frames (8 episodes cut at 1,152 decisions), 100 epochs.
+    "paper": Recipe(
+        "the paper's Table 3 configuration and data size (one frame, LayerNorm, no DAgger)",
+        episodes=8,
+        epochs=100.0,
+        record_max_steps=1152,
+    ),
+    # For the tests: seconds, not minutes (the intro takes ~60 frozen decisions).
+    "tiny": Recipe(
+        "a miniature of the default recipe for the tests",
+        episodes=2,
+        epochs=1.0,
+        policy_args=PLAYING_POLICY,
+        noise=0.1,
+        batch_size=8,
+        record_max_steps=100,
+        dagger_rounds=1,
+        dagger_episodes=1,
+        dagger_steps=3,
+        workers=1,
+    ),
+}
+
+
+def steps_for(frames: int, epochs: float, batch_size: int) -> int:
+    return max(1, math.ceil(epochs * frames / batch_size))
+
+
+def merge_policy_args(base: tuple[str, ...], extra: tuple[str, ...]) -> tuple[str, ...]:
+    """`base` with each `--policy.FIELD=` of `extra` replacing the same field's flag."""
+    merged = {a.split("=", 1)[0]: a for a in base}
+    merged.update({a.split("=", 1)[0]: a for a in extra})
+    return tuple(merged.values())

@@ -1,0 +1,74 @@
+"""Bad input to the main job fails before any work: one line naming the flag and value, a non-zero
+exit status, nothing written at the output."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from agc_fixtures import make_agc_root
+
+from lerobot_swinplus.pipeline import main
+
+
+@pytest.mark.parametrize(
+    ("flags", "needle"),
+    [
+        (["--episodes", "0"], "--episodes must be >= 1, got 0"),
+        (["--steps", "0"], "--steps must be >= 1, got 0"),
+        (["--epochs", "-1"], "--epochs must be > 0, got -1.0"),
+        (["--eval-episodes", "0"], "--eval-episodes must be >= 1, got 0"),
+        (["--dagger-rounds", "-2"], "--dagger-rounds must be >= 0, got -2"),
+        (["--noise", "1.5"], "--noise must be in [0, 1], got 1.5"),
+        (["--episodes", "4", "--dagger-expert-episodes", "9"], "dagger_expert_episodes"),
+        (["--resume", "--overwrite"], "--resume and --overwrite exclude each other"),
+        (["--resume"], "nothing to resume"),
+    ],
+)
+def test_impossible_flags(tmp_path: Path, flags: list[str], needle: str, capsys) -> None:
+    out = tmp_path / "run"
+    with pytest.raises(SystemExit) as e:
+        main(["--output", str(out), *flags])
+    assert e.value.code != 0 and needle in str(e.value.code)
+    assert "\n" not in str(e.value.code)  # one line
+    assert not out.exists()
+
+
+def test_unknown_scale_is_refused_by_the_parser(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "run"
+    with pytest.raises(SystemExit) as e:
+        main(["--output", str(out), "--scale", "huge"])
+    assert e.value.code == 2 and "--scale" in capsys.readouterr().err and not out.exists()
+
+
+def test_agc_root_that_is_not_an_agc_release(tmp_path: Path) -> None:
+    (tmp_path / "photos").mkdir()
+    for root, needle in ((tmp_path / "photos", "not an AGC release"), (tmp_path / "absent", "not a folder")):
+        with pytest.raises(SystemExit) as e:
+            main(["--output", str(tmp_path / "run"), "--agc-root", str(root)])
+        assert f"--agc-root {root}" in str(e.value.code) and needle in str(e.value.code)
+    one = make_agc_root(tmp_path, n_traj=1, n_frames=4)
+    with pytest.raises(SystemExit) as e:
+        main(["--output", str(tmp_path / "run"), "--agc-root", str(one)])
+    assert "need >= 2 (one is held out)" in str(e.value.code)
+    assert not (tmp_path / "run").exists()
+
+
+def test_output_that_cannot_be_written(tmp_path: Path) -> None:
+    blocker = tmp_path / "a_file"
+    blocker.write_text("x")
+    for out, needle in ((blocker, "is a file, not a folder"), (blocker / "run", "cannot be written")):
+        with pytest.raises(SystemExit) as e:
+            main(["--output", str(out)])
+        assert f"--output {out}" in str(e.value.code) and needle in str(e.value.code)
+    assert blocker.read_text() == "x"
+
+
+def test_a_non_empty_output_is_kept(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "keep.txt").write_text("mine")
+    with pytest.raises(SystemExit) as e:
+        main(["--output", str(out), "--steps", "5"])
+    assert "--overwrite" in str(e.value.code) and "--resume" in str(e.value.code)
+    assert [p.name for p in out.iterdir()] == ["keep.txt"]
