@@ -227,7 +227,7 @@ def run_job(job: Job, command: str) -> Path:
     heldout = heldout_stage(job, ckpt, split)
     scores = evaluate_stage(job, ckpt)
     with Stage("report", "filmstrips, action distribution, plots, report.md") as stage:
-        watch = watch_stage(job, scores)
+        watch = watch_stage(job, ckpt, scores)
         job.timings["total_s"] = job.total_s()
         path = report_stage(job, ckpt, heldout, scores, watch, expert, split, command)
         stage.done(str(path))

@@ -16,8 +16,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .stages import checkpoint_of
-
 STATE_FILE = "job.json"
 # Flags that do not change what the stages compute.
 NOT_COMPARED = ("output", "overwrite", "resume")
@@ -81,9 +79,6 @@ class Job:
 
     def episode_logs(self, agent: str) -> Path:
         return self.out / "episodes" / agent
-
-    def checkpoint_config(self) -> Path:
-        return checkpoint_of(self.train_dir(self.recipe.dagger_rounds)) / "config.json"
 
     # ---- bookkeeping --------------------------------------------------------------------------
     def timed(self, name: str, t0: float) -> None:

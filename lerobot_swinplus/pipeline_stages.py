@@ -276,16 +276,11 @@ def evaluate_stage(job: Job, ckpt: Path) -> dict[str, list[float]]:
     ale_py.ALEInterface.setLoggerMode(ale_py.LoggerMode.Error)  # no emulator banner per baseline episode
     with Stage("evaluate", what, job.logs / "eval.log", bar_progress) as stage:
         scores = _play_all(job, ckpt, eval_dir, seeds)
-        stage.done(
-            ", ".join(
-                f"{name} {np.mean(v):.0f} +- {np.std(v):.0f}"
-                for name, v in (
-                    ("swinplus", scores["policy"]),
-                    ("random", scores["random"]),
-                    ("expert", scores["expert"]),
-                )
-            )
-        )
+        stats = {
+            name: score_stats(scores[k])
+            for name, k in (("swinplus", "policy"), ("random", "random"), ("expert", "expert"))
+        }
+        stage.done(", ".join(f"{name} {st['mean']:.0f} +- {st['std']:.0f}" for name, st in stats.items()))
     job.timed("eval", t0)
     return job.complete("evaluate", scores)
 
@@ -317,7 +312,7 @@ def _play_all(job: Job, ckpt: Path, eval_dir: Path, seeds: list[int]) -> dict[st
     return {"policy": eval_scores(eval_dir), "random": random_scores, "expert": expert_scores}
 
 
-def watch_stage(job: Job, scores: dict[str, list[float]]) -> dict:
+def watch_stage(job: Job, ckpt: Path, scores: dict[str, list[float]]) -> dict:
     """Filmstrips of the policy's best and worst evaluated episodes, its action distribution next to
     the expert's and the random agent's on the same seeds, and lerobot-eval's videos, from the episode
     logs the envs wrote during `evaluate_stage`."""
@@ -347,7 +342,7 @@ def watch_stage(job: Job, scores: dict[str, list[float]]) -> dict:
                 "file": file,
             }
         )
-    names = list(json.loads((job.checkpoint_config()).read_text())["action_names"])
+    names = list(json.loads((ckpt / "config.json").read_text())["action_names"])
     fractions = {}
     for agent in ("policy", "expert", "random"):
         counts = np.zeros(len(names))
