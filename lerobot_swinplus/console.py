@@ -20,6 +20,16 @@ HEARTBEAT_S = 15.0
 _TAIL_BYTES = 16_384
 
 
+def shown(path: Path | str) -> str:
+    """`path` as the console prints it: relative to the working directory when it lies under it (the
+    `runs/main/logs/train.log` a user typed `--output runs/main` for), else as given."""
+    path = Path(path)
+    try:
+        return str(path.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
+
+
 def clock(seconds: float) -> str:
     """`m:ss` (or `h:mm:ss`) for a duration in seconds."""
     s = int(round(seconds))
@@ -78,7 +88,7 @@ class Stage:
         self.t0 = time.perf_counter()
 
     def __enter__(self) -> Stage:
-        log = f" (log: {self.log_file})" if self.log_file else ""
+        log = f" (log: {shown(self.log_file)})" if self.log_file else ""
         self._print(f"> {self.name}: {self.what}{log}")
         self.t0 = time.perf_counter()
         self._thread = threading.Thread(target=self._watch, daemon=True)

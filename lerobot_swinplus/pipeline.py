@@ -2,7 +2,7 @@
 lerobot-eval -> report.
 
     swinplus-pipeline --output runs/main                  # default recipe, ~20 min on 2 CPU cores
-    swinplus-pipeline --output runs/long --scale long     # the longer budget, ~2 h
+    swinplus-pipeline --output runs/long --scale long     # the longer budget, ~1.5 h
     swinplus-pipeline --output runs/paper --scale paper   # Table 3: one frame, 9,216 frames, 100 epochs
     swinplus-pipeline --output runs/agc --agc-root AGC    # the real AGC release instead of recording
     swinplus-pipeline --output runs/main --resume         # continue an interrupted run
@@ -40,7 +40,7 @@ from pathlib import Path
 
 from dataset_tools.cli_signals import signals_raise_keyboard_interrupt
 
-from .console import Stage
+from .console import Stage, shown
 from .pipeline_job import STATE_FILE, Job, changed_flags, flag_values
 from .pipeline_stages import (
     GAME,
@@ -208,7 +208,7 @@ def prepare(args: argparse.Namespace) -> Job:
         differ = changed_flags(job.load(), flag_values(args))
         if differ:
             raise _fail("--resume: flags differ from the interrupted run's: " + "; ".join(differ))
-        print(f"resuming {out}: completed stages {', '.join(job.done) or 'none'}")
+        print(f"resuming {shown(out)}: completed stages {', '.join(job.done) or 'none'}")
         return job
     if out.exists() and any(out.iterdir()):
         if not args.overwrite:
@@ -230,7 +230,7 @@ def run_job(job: Job, command: str) -> Path:
         watch = watch_stage(job, ckpt, scores)
         job.timings["total_s"] = job.total_s()
         path = report_stage(job, ckpt, heldout, scores, watch, expert, split, command)
-        stage.done(str(path))
+        stage.done(shown(path))
     return path
 
 
@@ -251,13 +251,13 @@ def main(argv: list[str] | None = None) -> None:
     except KeyboardInterrupt:
         stop_all()
         print(
-            f"interrupted: the completed stages ({', '.join(job.done) or 'none'}) are kept in {job.out}; "
+            f"interrupted: the completed stages ({', '.join(job.done) or 'none'}) are kept in {shown(job.out)}; "
             f"continue with\n  {resume_command(argv)}",
             file=sys.stderr,
         )
         raise SystemExit(130) from None
     print(score_table(path.read_text()))
-    print(f"report: {path} ({job.timings['total_s'] / 60:.1f} min)")
+    print(f"report: {shown(path)} ({job.timings['total_s'] / 60:.1f} min)")
 
 
 if __name__ == "__main__":

@@ -21,6 +21,13 @@ STATE_FILE = "job.json"
 NOT_COMPARED = ("output", "overwrite", "resume")
 
 
+def write_json_atomic(path: Path, obj: Any) -> None:
+    """`obj` as JSON at `path`, replaced in one step: a reader finds the old file or the new one."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(obj, indent=1))
+    os.replace(tmp, path)
+
+
 def flag_values(args: argparse.Namespace) -> dict[str, Any]:
     """The run's flags as JSON values (paths as strings), without those in `NOT_COMPARED`."""
     return {
@@ -125,9 +132,7 @@ class Job:
             "curves": self.curves,
             "elapsed_s": self.total_s(),
         }
-        tmp = self.out / f".{STATE_FILE}.tmp"
-        tmp.write_text(json.dumps(state, indent=1))
-        os.replace(tmp, self.out / STATE_FILE)
+        write_json_atomic(self.out / STATE_FILE, state)
 
     def load(self) -> dict[str, Any]:
         """Restore the completed stages from `job.json`; returns the flags that run was given."""

@@ -59,6 +59,17 @@ PLAYING_POLICY = (
     "--policy.dropout=0.1",
 )
 
+
+def playing_policy_args(backbone: str) -> tuple[str, ...]:
+    """PLAYING_POLICY for `backbone`, with the flags that backbone accepts: the per-token LayerNorm
+    switch exists only in the Swin backbones (ViT and DT keep their own norms), and the Decision
+    Transformer reads its own context of frames instead of `n_obs_steps`."""
+    dropped = set() if backbone in ("swinplus", "swin") else {"--policy.token_norm"}
+    if backbone == "dt":
+        dropped.add("--policy.n_obs_steps")
+    return tuple(a for a in PLAYING_POLICY if a.split("=", 1)[0] not in dropped)
+
+
 SCALES = {
     "default": Recipe(
         "the best recipe measured for a 25-minute budget on 2 CPU cores (docs/quality.md)",
@@ -74,13 +85,15 @@ SCALES = {
         dagger_steps=900,
     ),
     "long": Recipe(
-        "the same recipe with a 2-hour budget: twice the demonstrations, 7x the steps, one DAgger round",
-        episodes=64,
+        "the same recipe with a 2-hour budget: four times the demonstrations, 7x the steps, no DAgger round",
+        episodes=128,
         epochs=1.0,
-        steps=16000,  # ~2.3 epochs of the ~113,000 frames; ~67 min at ~4 steps/s
+        steps=16000,  # ~1.1 epochs of the ~230,000 frames; ~85 min at ~3.1 steps/s
         policy_args=PLAYING_POLICY,
         noise=0.1,
-        dagger_rounds=1,
+        # With 64 episodes, a DAgger round (16 episodes, 2,500 steps, ~17 min) scored 2,745 after its
+        # round-0 checkpoint's 2,788 (docs/quality.md, rows 9, 9a): its time goes into demonstrations.
+        dagger_rounds=0,
         dagger_episodes=16,
         dagger_steps=2500,
     ),

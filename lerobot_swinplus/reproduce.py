@@ -4,12 +4,16 @@
 
 For each backbone (`swinplus`, `swin`, `vit`, `dt`) and each training seed it runs
 `lerobot-train --policy.type=swinplus --policy.backbone=B --seed=S` on the same dataset and
-held-out split, measures the held-out accuracy of the selected head(s)
-(`python -m lerobot_swinplus.validation`), plays `lerobot-eval --env.type=atari` on the same game
-seeds, and writes a model card with those figures into the checkpoint (a hub-format folder).
+held-out split, with the main job's playing policy flags (`--policy-recipe playing`, the default:
+two frames, dropout 0.1, cosine schedule, no per-token LayerNorm where the backbone has that switch)
+or the paper's Table 3 configuration (`--policy-recipe paper`: one frame, LayerNorm, dropout 0.5).
+It measures the held-out accuracy of the selected head(s) (`python -m lerobot_swinplus.validation`),
+plays `lerobot-eval --env.type=atari` on the same game seeds, and writes a model card with those
+figures into the checkpoint (a hub-format folder).
 A random agent (and the expert, unless a main-job report on the same seeds is given) is played
 on the same game seeds as the reference rows. `--jobs` runs (backbone, seed) pairs side by side,
-one CPU thread each.
+one CPU thread each. Each finished cell is kept as `<backbone>/seed<S>/cell.json`: `--resume`
+continues an interrupted run from the cells it completed (a 12-cell table takes hours here).
 
 Output: `<output>/results.md` (and, with `--docs DIR`, `DIR/results.md` plus its plots in
 `DIR/results/`), `<output>/results.json`, the runs under `<output>/<backbone>/seed<S>/`.
@@ -31,6 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .pipeline_job import changed_flags, flag_values, write_json_atomic
+from .recipes import SCALES, playing_policy_args
 from .report import plot_scores
 from .stages import (
     REPO_ID,
@@ -48,6 +54,11 @@ logger = logging.getLogger("swinplus-table4")
 
 # lerobot-train's `--dataset.eval_split`: the last 10 % of the episodes are held out.
 EVAL_SPLIT = 0.1
+POLICY_RECIPES = ("playing", "paper")
+CELL_FILE = "cell.json"
+STATE_FILE = "table4.json"
+# Flags that do not change a cell's figures (a resumed run may change them).
+NOT_COMPARED = ("output", "overwrite", "resume", "jobs", "docs", "render_only")
 
 BACKBONES = ("swinplus", "swin", "vit", "dt")
 LABELS = {
@@ -65,9 +76,25 @@ PAPER = {
 }
 
 
+def policy_args(recipe: str, backbone: str) -> tuple[str, ...]:
+    """The `--policy.*` flags of a cell: the playing recipe's that `backbone` accepts, or none beyond
+    the backbone (the config's defaults are Table 3's)."""
+    if recipe not in POLICY_RECIPES:
+        raise ValueError(f"`policy_recipe` must be one of {POLICY_RECIPES}, got {recipe!r}")
+    extra = playing_policy_args(backbone) if recipe == "playing" else ()
+    return (f"--policy.backbone={backbone}", *extra)
+
+
 def train_one(args: argparse.Namespace, backbone: str, seed: int, steps: int, game_seeds: list[int]) -> dict:
-    """Train, measure held-out accuracy, play the game, write the model card: one Table 4 cell."""
+    """Train, measure held-out accuracy, play the game, write the model card: one Table 4 cell.
+
+    With `--resume`, a cell whose `cell.json` exists is read back instead; any other leftover of the
+    cell (an interrupted run's partial training) is removed first."""
     run_dir = args.output / backbone / f"seed{seed}"
+    if args.resume and (run_dir / CELL_FILE).is_file():
+        logger.info("%s seed %d: kept from the interrupted run", backbone, seed)
+        return json.loads((run_dir / CELL_FILE).read_text())
+    shutil.rmtree(run_dir, ignore_errors=True)
     logs = run_dir / "logs"
     logs.mkdir(parents=True, exist_ok=True)
     log_freq = max(1, steps // 40)
@@ -80,7 +107,7 @@ def train_one(args: argparse.Namespace, backbone: str, seed: int, steps: int, ga
             args.batch_size,
             seed,
             log_freq,
-            (f"--policy.backbone={backbone}",),
+            policy_args(args.policy_recipe, backbone),
             repo_id=args.repo_id,
             eval_split=EVAL_SPLIT,
         ),
@@ -132,9 +159,10 @@ def train_one(args: argparse.Namespace, backbone: str, seed: int, steps: int, ga
     logger.info(
         "%s seed %d: held-out %.3f, mean score %.1f", backbone, seed, heldout["selected"], stats["mean"]
     )
-    return {
+    cell = {
         "backbone": backbone,
         "seed": seed,
+        "policy_args": list(policy_args(args.policy_recipe, backbone)),
         "checkpoint": str(ckpt.relative_to(args.output)),
         "heldout": heldout["selected"],
         "heldout_heads": heldout["heads"],
@@ -143,6 +171,8 @@ def train_one(args: argparse.Namespace, backbone: str, seed: int, steps: int, ga
         "train_s": train_s,
         "total_s": time.perf_counter() - t0,
     }
+    write_json_atomic(run_dir / CELL_FILE, cell)
+    return cell
 
 
 def repeat_fraction(root: Path, episodes: list[int]) -> float:
@@ -248,6 +278,7 @@ def write_results(path: Path, plots: str, info: dict) -> None:
         f"(~{info['epochs']:.1f} epochs of the training frames), training seeds {info['seeds']}. The paper "
         "trains 100 epochs; on this CPU that is about 6.7 h per run (docs/performance.md), so this table "
         "compares the backbones early in training, not converged.",
+        f"- Policy: {_policy_line(info)}.",
         f"- Game: {info['protocol']}; {info['episodes_per_ckpt']} episodes per checkpoint, so "
         f"{info['episodes_per_ckpt'] * len(info['seeds'])} per backbone.",
         "- Accuracy: the held-out accuracy of the head(s) `select_action` uses (`inference_head=mean`), "
@@ -325,6 +356,18 @@ def write_results(path: Path, plots: str, info: dict) -> None:
     path.write_text("\n".join(lines))
 
 
+def _policy_line(info: dict) -> str:
+    recipe = info.get("policy_recipe", "paper")
+    what = (
+        "the main job's playing recipe (docs/quality.md)"
+        if recipe == "playing"
+        else "the paper's Table 3 configuration"
+    )
+    flags = {c["backbone"]: " ".join(c.get("policy_args", [])) for c in info["cells"]}
+    per = "; ".join(f"{b}: `{f}`" for b, f in flags.items() if f)
+    return f"`--policy-recipe {recipe}`, {what}" + (f" ({per})" if per else "")
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -339,8 +382,18 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--output", type=Path, default=Path("runs/table4"))
     parser.add_argument("--backbones", default=",".join(BACKBONES), help="comma-separated subset")
     parser.add_argument("--seeds", default="1,2,3", help="training seeds, comma-separated (>= 3 for Table 4)")
-    parser.add_argument("--epochs", type=float, default=1.0, help="training epochs per run")
-    parser.add_argument("--steps", type=int, help="training steps per run (overrides --epochs)")
+    parser.add_argument(
+        "--policy-recipe",
+        choices=POLICY_RECIPES,
+        default="playing",
+        help="playing: the main job's policy flags (default); paper: Table 3's configuration",
+    )
+    parser.add_argument("--epochs", type=float, help="training epochs per run (instead of --steps)")
+    parser.add_argument(
+        "--steps",
+        type=int,
+        help=f"training steps per run (default: the main job's, {SCALES['default'].steps})",
+    )
     parser.add_argument("--batch-size", type=int, default=16)
     parser.add_argument("--eval-episodes", type=int, default=30, help="game episodes per checkpoint")
     parser.add_argument("--seed", type=int, default=1000, help="first game seed (lerobot-eval's --seed)")
@@ -353,6 +406,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--jobs", type=int, default=2, help="(backbone, seed) runs side by side")
     parser.add_argument("--docs", type=Path, help="also write DIR/results.md and DIR/results/*.png")
     parser.add_argument("--overwrite", action="store_true")
+    parser.add_argument(
+        "--resume", action="store_true", help="continue an interrupted run: keep the cells it completed"
+    )
     parser.add_argument(
         "--render-only", action="store_true", help="redo plots and results.md from <output>/results.json"
     )
@@ -371,15 +427,19 @@ def main(argv: list[str] | None = None) -> None:
             info["heldout_repeat_fraction"] = repeat_fraction(args.dataset_root, info["heldout_episodes"])
         render(info, args.output, args.docs)
         return
-    if args.output.exists() and any(args.output.iterdir()):
-        if not args.overwrite:
-            raise SystemExit(f"error: {args.output} is not empty (pass --overwrite to replace it)")
-        shutil.rmtree(args.output)
-    args.output.mkdir(parents=True, exist_ok=True)
+    if args.steps is not None and args.epochs is not None:
+        raise SystemExit("error: pass --steps or --epochs, not both")
+    for name in ("steps", "epochs", "batch_size", "eval_episodes", "jobs"):
+        value = getattr(args, name)
+        if value is not None and value <= 0:
+            raise SystemExit(f"error: --{name.replace('_', '-')} must be > 0, got {value}")
+    prepare_output(args)
     t_start = time.perf_counter()
 
     if args.agc_root:
         args.dataset_root = args.output / "dataset"
+    if args.agc_root and not (args.resume and (args.dataset_root / "meta" / "info.json").is_file()):
+        shutil.rmtree(args.dataset_root, ignore_errors=True)
         run(
             [
                 bin_path("agc-to-lerobot"),
@@ -406,17 +466,17 @@ def main(argv: list[str] | None = None) -> None:
     held = heldout_episodes(meta, EVAL_SPLIT)
     lengths = list(meta.episodes["length"])
     train_frames = sum(n for e, n in enumerate(lengths) if e not in held)
-    steps = args.steps or max(1, math.ceil(args.epochs * train_frames / args.batch_size))
+    if args.epochs is not None:
+        steps = max(1, math.ceil(args.epochs * train_frames / args.batch_size))
+    else:
+        steps = args.steps or SCALES["default"].steps
     game_seeds = [args.seed + i for i in range(args.eval_episodes)]
 
     jobs = [(b, s) for s in seeds for b in backbones]
     with ThreadPoolExecutor(max_workers=args.jobs) as pool:
         futures = [pool.submit(train_one, args, b, s, steps, game_seeds) for b, s in jobs]
         # The reference agents play on this thread meanwhile (they are light next to training).
-        random_scores = baseline_scores("random", game_seeds, _env_kwargs(args))
-        expert_scores = _reference_expert(args.reference_report, game_seeds)
-        if expert_scores is None:
-            expert_scores = baseline_scores("expert", game_seeds, _env_kwargs(args))
+        random_scores, expert_scores = reference_scores(args, game_seeds)
         cells = [f.result() for f in futures]
 
     info = {
@@ -428,6 +488,7 @@ def main(argv: list[str] | None = None) -> None:
         "heldout_episodes": held,
         "steps": steps,
         "batch_size": args.batch_size,
+        "policy_recipe": args.policy_recipe,
         "epochs": steps * args.batch_size / train_frames,
         "seeds": seeds,
         "episodes_per_ckpt": len(game_seeds),
@@ -461,6 +522,45 @@ def render(info: dict, output: Path, docs: Path | None) -> None:
     if docs:
         shutil.copytree(plots_dir, docs / "results", dirs_exist_ok=True)
         write_results(docs / "results.md", "results", info)
+
+
+def prepare_output(args: argparse.Namespace) -> None:
+    """An empty output folder, or with `--resume` the interrupted run's (same flags, named if not)."""
+    state = args.output / STATE_FILE
+    if args.resume:
+        if not state.is_file():
+            raise SystemExit(f"error: --resume: {args.output} holds no {STATE_FILE} (run without --resume)")
+        differ = changed_flags(json.loads(state.read_text()), _compared_flags(args))
+        if differ:
+            raise SystemExit("error: --resume: flags differ from the interrupted run's: " + "; ".join(differ))
+        return
+    if args.output.exists() and any(args.output.iterdir()):
+        if not args.overwrite:
+            raise SystemExit(
+                f"error: {args.output} is not empty (pass --overwrite to replace it, or --resume to continue it)"
+            )
+        shutil.rmtree(args.output)
+    args.output.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(state, _compared_flags(args))
+
+
+def _compared_flags(args: argparse.Namespace) -> dict:
+    return {k: v for k, v in flag_values(args).items() if k not in NOT_COMPARED}
+
+
+def reference_scores(args: argparse.Namespace, game_seeds: list[int]) -> tuple[list[float], list[float]]:
+    """The random agent's and the expert's scores on `game_seeds` (kept in `references.json`, so a
+    resumed run does not play them again)."""
+    path = args.output / "references.json"
+    if args.resume and path.is_file():
+        kept = json.loads(path.read_text())
+        return kept["random"], kept["expert"]
+    random_scores = baseline_scores("random", game_seeds, _env_kwargs(args))
+    expert_scores = _reference_expert(args.reference_report, game_seeds)
+    if expert_scores is None:
+        expert_scores = baseline_scores("expert", game_seeds, _env_kwargs(args))
+    write_json_atomic(path, {"random": random_scores, "expert": expert_scores})
+    return random_scores, expert_scores
 
 
 def _env_kwargs(args: argparse.Namespace) -> dict:

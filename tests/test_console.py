@@ -49,3 +49,17 @@ def test_a_failing_stage_says_so(tmp_path: Path) -> None:
     with pytest.raises(SystemExit), Stage("convert round0", "agc-to-lerobot", stream=out):
         raise SystemExit("agc-to-lerobot failed (exit 2)")
     assert "! convert round0 failed after" in out.getvalue().splitlines()[-1]
+
+
+def test_paths_are_shown_relative_to_the_working_directory(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A log under the working directory is named as the user would type it; one elsewhere in full."""
+    monkeypatch.chdir(tmp_path)
+    assert console.shown(tmp_path / "runs" / "main" / "logs" / "train.log") == "runs/main/logs/train.log"
+    assert console.shown(Path("runs/main")) == "runs/main"
+    assert console.shown("/elsewhere/train.log") == "/elsewhere/train.log"
+    out = io.StringIO()
+    with Stage("record", "agc-record", tmp_path / "runs" / "x" / "record.log", stream=out):
+        pass
+    assert out.getvalue().splitlines()[0].endswith("> record: agc-record (log: runs/x/record.log)")

@@ -47,7 +47,7 @@ def test_train_command_continues_from_a_checkpoint(tmp_path: Path) -> None:
 
 
 def test_recipes_validate() -> None:
-    assert SCALES["long"].dagger_rounds >= 1 and "--policy.n_obs_steps=2" in SCALES["default"].policy_args
+    assert SCALES["tiny"].dagger_rounds >= 1 and "--policy.n_obs_steps=2" in SCALES["default"].policy_args
     assert SCALES["paper"].policy_args == () and SCALES["paper"].dagger_rounds == 0
     with pytest.raises(ValueError, match="dagger_rounds"):
         Recipe("x", episodes=1, epochs=1.0, dagger_rounds=-1)

@@ -89,3 +89,55 @@ def test_repeat_fraction_counts_within_episodes(mspacman_dataset: Path) -> None:
     pairs = [(a[i], a[i - 1]) for i in range(1, len(a)) if e[i] == e[i - 1] and e[i] in (0, 1)]
     expected = sum(x == y for x, y in pairs) / len(pairs)
     assert reproduce.repeat_fraction(mspacman_dataset, [0, 1]) == pytest.approx(expected)
+
+
+def test_cells_train_with_the_playing_flags_each_backbone_accepts() -> None:
+    from lerobot_swinplus.configuration_swinplus import SwinPlusConfig
+
+    for backbone in reproduce.BACKBONES:
+        args = reproduce.policy_args("playing", backbone)
+        assert args[0] == f"--policy.backbone={backbone}" and "--policy.dropout=0.1" in args
+        # Every flag must be one the config takes for that backbone (ViT / DT refuse token_norm=none).
+        fields = dict(a.removeprefix("--policy.").split("=", 1) for a in args)
+        fields = {k: int(v) if v.isdigit() else float(v) if k == "dropout" else v for k, v in fields.items()}
+        SwinPlusConfig(**fields)
+    assert "--policy.token_norm=none" in reproduce.policy_args("playing", "swin")
+    assert "--policy.n_obs_steps=2" in reproduce.policy_args("playing", "vit")
+    assert not any("n_obs_steps" in a for a in reproduce.policy_args("playing", "dt"))
+    assert reproduce.policy_args("paper", "vit") == ("--policy.backbone=vit",)
+
+
+def test_an_interrupted_table_resumes_from_its_finished_cells(mspacman_dataset: Path, tmp_path: Path) -> None:
+    """A finished cell is kept (not trained again), a cell without `cell.json` is redone, and a
+    resume with another budget is refused, naming the flag."""
+    out = tmp_path / "t4"
+
+    def table4(steps: int = 2) -> list[str]:
+        return [
+            *("--dataset.root", str(mspacman_dataset), "--output", str(out), "--backbones", "swinplus"),
+            *("--seeds", "1", "--steps", str(steps), "--batch-size", "4", "--eval-episodes", "1"),
+            *("--max-episode-steps", "20", "--jobs", "1"),
+        ]
+
+    argv = table4()
+    reproduce.main(argv)
+    run_dir = out / "swinplus" / "seed1"
+    cell_file = run_dir / reproduce.CELL_FILE
+    weights = run_dir / "train" / "checkpoints" / "last" / "pretrained_model" / "model.safetensors"
+    cell = json.loads(cell_file.read_text())
+    assert (
+        cell["policy_args"] == list(reproduce.policy_args("playing", "swinplus")) and len(cell["scores"]) == 1
+    )
+    stamp = weights.stat().st_mtime_ns
+
+    reproduce.main([*argv, "--resume"])
+    assert weights.stat().st_mtime_ns == stamp  # kept, not retrained
+
+    with pytest.raises(SystemExit, match=r"--steps \(was 2, now 3\)"):
+        reproduce.main([*table4(steps=3), "--resume"])
+
+    cell_file.unlink()  # as if interrupted after training: the cell is done again
+    reproduce.main([*argv, "--resume"])
+    assert cell_file.is_file() and weights.stat().st_mtime_ns != stamp
+    with pytest.raises(SystemExit, match="not empty"):
+        reproduce.main(argv)
