@@ -55,6 +55,7 @@ logger = logging.getLogger("swinplus-table4")
 # lerobot-train's `--dataset.eval_split`: the last 10 % of the episodes are held out.
 EVAL_SPLIT = 0.1
 POLICY_RECIPES = ("playing", "paper")
+GAME_SEED_MODES = ("spread", "same")
 CELL_FILE = "cell.json"
 STATE_FILE = "table4.json"
 # Flags that do not change a cell's figures (a resumed run may change them).
@@ -83,6 +84,20 @@ def policy_args(recipe: str, backbone: str) -> tuple[str, ...]:
         raise ValueError(f"`policy_recipe` must be one of {POLICY_RECIPES}, got {recipe!r}")
     extra = playing_policy_args(backbone) if recipe == "playing" else ()
     return (f"--policy.backbone={backbone}", *extra)
+
+
+def cell_game_seeds(first: int, per_cell: int, seed_index: int, mode: str) -> list[int]:
+    """The game seeds played by the checkpoint of the `seed_index`-th training seed.
+
+    `spread`: consecutive blocks (the first training seed plays first..first+per_cell-1, the next the
+    block after), so a backbone's checkpoints play each seed of first..first+k*per_cell-1 once between
+    them: 3 training seeds x 10 episodes are the 30 seeds 1000-1029 of the project's protocol, at a
+    third of the playing time of 30 episodes per checkpoint. `same`: every checkpoint the first block.
+    """
+    if mode not in GAME_SEED_MODES:
+        raise ValueError(f"`game_seeds` must be one of {GAME_SEED_MODES}, got {mode!r}")
+    start = first + (seed_index * per_cell if mode == "spread" else 0)
+    return list(range(start, start + per_cell))
 
 
 def train_one(args: argparse.Namespace, backbone: str, seed: int, steps: int, game_seeds: list[int]) -> dict:
@@ -163,6 +178,7 @@ def train_one(args: argparse.Namespace, backbone: str, seed: int, steps: int, ga
         "backbone": backbone,
         "seed": seed,
         "policy_args": list(policy_args(args.policy_recipe, backbone)),
+        "game_seeds": game_seeds,
         "checkpoint": str(ckpt.relative_to(args.output)),
         "heldout": heldout["selected"],
         "heldout_heads": heldout["heads"],
@@ -395,7 +411,14 @@ def main(argv: list[str] | None = None) -> None:
         help=f"training steps per run (default: the main job's, {SCALES['default'].steps})",
     )
     parser.add_argument("--batch-size", type=int, default=16)
-    parser.add_argument("--eval-episodes", type=int, default=30, help="game episodes per checkpoint")
+    parser.add_argument("--eval-episodes", type=int, default=10, help="game episodes per checkpoint")
+    parser.add_argument(
+        "--game-seeds",
+        choices=GAME_SEED_MODES,
+        default="spread",
+        help="spread (default): training seed i plays the i-th block of --eval-episodes game seeds, so "
+        "each backbone plays --seed.. once over its seeds; same: every checkpoint plays the first block",
+    )
     parser.add_argument("--seed", type=int, default=1000, help="first game seed (lerobot-eval's --seed)")
     parser.add_argument("--max-episode-steps", type=int, help="cap on env steps per episode")
     parser.add_argument(
@@ -470,11 +493,14 @@ def main(argv: list[str] | None = None) -> None:
         steps = max(1, math.ceil(args.epochs * train_frames / args.batch_size))
     else:
         steps = args.steps or SCALES["default"].steps
-    game_seeds = [args.seed + i for i in range(args.eval_episodes)]
+    per_seed = {
+        s: cell_game_seeds(args.seed, args.eval_episodes, i, args.game_seeds) for i, s in enumerate(seeds)
+    }
+    game_seeds = sorted({g for gs in per_seed.values() for g in gs})
 
     jobs = [(b, s) for s in seeds for b in backbones]
     with ThreadPoolExecutor(max_workers=args.jobs) as pool:
-        futures = [pool.submit(train_one, args, b, s, steps, game_seeds) for b, s in jobs]
+        futures = [pool.submit(train_one, args, b, s, steps, per_seed[s]) for b, s in jobs]
         # The reference agents play on this thread meanwhile (they are light next to training).
         random_scores, expert_scores = reference_scores(args, game_seeds)
         cells = [f.result() for f in futures]
@@ -491,9 +517,14 @@ def main(argv: list[str] | None = None) -> None:
         "policy_recipe": args.policy_recipe,
         "epochs": steps * args.batch_size / train_frames,
         "seeds": seeds,
-        "episodes_per_ckpt": len(game_seeds),
+        "episodes_per_ckpt": args.eval_episodes,
         "protocol": "ALE MsPacman-v5 through `lerobot-eval --env.type=atari` (frameskip 4, sticky actions "
-        f"0.25, to game over), game seeds {game_seeds[0]}..{game_seeds[-1]} for every checkpoint and agent",
+        f"0.25, to game over), game seeds {game_seeds[0]}..{game_seeds[-1]} for every backbone and agent"
+        + (
+            f" (training seed i's checkpoint plays the i-th block of {args.eval_episodes})"
+            if args.game_seeds == "spread" and len(seeds) > 1
+            else ""
+        ),
         "reference": {"random": score_stats(random_scores), "expert": score_stats(expert_scores)},
         "reference_scores": {"random": random_scores, "expert": expert_scores},
         "cells": cells,

@@ -107,6 +107,15 @@ def test_cells_train_with_the_playing_flags_each_backbone_accepts() -> None:
     assert reproduce.policy_args("paper", "vit") == ("--policy.backbone=vit",)
 
 
+def test_each_backbone_plays_every_game_seed_once_over_its_training_seeds() -> None:
+    blocks = [reproduce.cell_game_seeds(1000, 10, i, "spread") for i in range(3)]
+    assert sorted(g for b in blocks for g in b) == list(range(1000, 1030))
+    assert blocks[1] == list(range(1010, 1020))
+    assert reproduce.cell_game_seeds(1000, 10, 2, "same") == list(range(1000, 1010))
+    with pytest.raises(ValueError, match="game_seeds"):
+        reproduce.cell_game_seeds(1000, 10, 0, "mixed")
+
+
 def test_an_interrupted_table_resumes_from_its_finished_cells(mspacman_dataset: Path, tmp_path: Path) -> None:
     """A finished cell is kept (not trained again), a cell without `cell.json` is redone, and a
     resume with another budget is refused, naming the flag."""
