@@ -133,7 +133,8 @@ def record_stage(job: Job) -> dict:
         read_record_summary(finish(held, held_log))
         stage.done(
             f"{summary['episodes']} episodes, expert mean score {summary['mean_score']:.0f}, "
-            f"{summary['training_frames']} training frames ({summary['frozen']} frozen decisions marked NOOP)"
+            f"{summary['training_frames']} training frames ({summary['frozen']} frozen decisions "
+            + ("kept with the held press)" if rec.keep_frozen else "marked NOOP)")
         )
     job.timed("record", t0)
     return job.complete("record", summary)

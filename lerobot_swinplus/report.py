@@ -144,8 +144,13 @@ def write_report(out: Path, info: dict[str, Any]) -> Path:
         "## Data",
         f"- source: {d['source']}",
         f"- expert demonstrations: {d['expert_episodes']} episodes, mean score {d['expert_mean_score']:.0f}, "
-        f"{d['expert_decisions']} decisions of which {d['expert_frozen']} on frozen boards (NOOP, dropped "
-        f"by agc-to-lerobot): {d['expert_frames']} training frames; exploration noise {rec['noise']}",
+        f"{d['expert_decisions']} decisions of which {d['expert_frozen']} on frozen boards "
+        + (
+            "(kept, labelled with the held press: `--keep-frozen`)"
+            if rec.get("keep_frozen")
+            else "(NOOP, dropped by agc-to-lerobot)"
+        )
+        + f": {d['expert_frames']} training frames; exploration noise {rec['noise']}",
         f"- episodes differ: the longest common prefix of labelled decisions between two recorded "
         f"episodes is {d['max_common_prefix']}",
         f"- held-out: {d['heldout_frames']} frames of {d['heldout_episodes']} expert episode(s) recorded "
