@@ -88,7 +88,7 @@ SCALES = {
         "the same recipe with a 2-hour budget: four times the demonstrations, 7x the steps, no DAgger round",
         episodes=128,
         epochs=1.0,
-        steps=16000,  # ~1.1 epochs of the ~230,000 frames; ~85 min at ~3.1 steps/s
+        steps=16000,  # ~1.2 epochs of the ~216,000 frames; 72 min at the ~3.7 steps/s measured
         policy_args=PLAYING_POLICY,
         noise=0.1,
         # With 64 episodes, a DAgger round (16 episodes, 2,500 steps, ~17 min) scored 2,745 after its
