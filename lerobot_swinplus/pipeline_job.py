@@ -28,12 +28,12 @@ def write_json_atomic(path: Path, obj: Any) -> None:
     os.replace(tmp, path)
 
 
-def flag_values(args: argparse.Namespace) -> dict[str, Any]:
-    """The run's flags as JSON values (paths as strings), without those in `NOT_COMPARED`."""
+def flag_values(args: argparse.Namespace, not_compared: tuple[str, ...] = NOT_COMPARED) -> dict[str, Any]:
+    """The run's flags as JSON values (paths as strings), without those in `not_compared`."""
     return {
         k: (str(v) if isinstance(v, Path) else list(v) if isinstance(v, tuple) else v)
         for k, v in sorted(vars(args).items())
-        if k not in NOT_COMPARED
+        if k not in not_compared
     }
 
 

@@ -113,6 +113,7 @@ def train_one(args: argparse.Namespace, backbone: str, seed: int, steps: int, ga
     logs = run_dir / "logs"
     logs.mkdir(parents=True, exist_ok=True)
     log_freq = max(1, steps // 40)
+    flags = policy_args(args.policy_recipe, backbone)
     t0 = time.perf_counter()
     text = run(
         train_command(
@@ -122,7 +123,7 @@ def train_one(args: argparse.Namespace, backbone: str, seed: int, steps: int, ga
             args.batch_size,
             seed,
             log_freq,
-            policy_args(args.policy_recipe, backbone),
+            flags,
             repo_id=args.repo_id,
             eval_split=EVAL_SPLIT,
         ),
@@ -177,7 +178,7 @@ def train_one(args: argparse.Namespace, backbone: str, seed: int, steps: int, ga
     cell = {
         "backbone": backbone,
         "seed": seed,
-        "policy_args": list(policy_args(args.policy_recipe, backbone)),
+        "policy_args": list(flags),
         "game_seeds": game_seeds,
         "checkpoint": str(ckpt.relative_to(args.output)),
         "heldout": heldout["selected"],
@@ -561,7 +562,7 @@ def prepare_output(args: argparse.Namespace) -> None:
     if args.resume:
         if not state.is_file():
             raise SystemExit(f"error: --resume: {args.output} holds no {STATE_FILE} (run without --resume)")
-        differ = changed_flags(json.loads(state.read_text()), _compared_flags(args))
+        differ = changed_flags(json.loads(state.read_text()), flag_values(args, NOT_COMPARED))
         if differ:
             raise SystemExit("error: --resume: flags differ from the interrupted run's: " + "; ".join(differ))
         return
@@ -572,11 +573,7 @@ def prepare_output(args: argparse.Namespace) -> None:
             )
         shutil.rmtree(args.output)
     args.output.mkdir(parents=True, exist_ok=True)
-    write_json_atomic(state, _compared_flags(args))
-
-
-def _compared_flags(args: argparse.Namespace) -> dict:
-    return {k: v for k, v in flag_values(args).items() if k not in NOT_COMPARED}
+    write_json_atomic(state, flag_values(args, NOT_COMPARED))
 
 
 def reference_scores(args: argparse.Namespace, game_seeds: list[int]) -> tuple[list[float], list[float]]:

@@ -134,9 +134,8 @@ def test_an_interrupted_table_resumes_from_its_finished_cells(mspacman_dataset: 
     cell_file = run_dir / reproduce.CELL_FILE
     weights = run_dir / "train" / "checkpoints" / "last" / "pretrained_model" / "model.safetensors"
     cell = json.loads(cell_file.read_text())
-    assert (
-        cell["policy_args"] == list(reproduce.policy_args("playing", "swinplus")) and len(cell["scores"]) == 1
-    )
+    assert cell["policy_args"] == list(reproduce.policy_args("playing", "swinplus"))
+    assert cell["game_seeds"] == [1000] and len(cell["scores"]) == 1
     stamp = weights.stat().st_mtime_ns
 
     reproduce.main([*argv, "--resume"])
