@@ -49,6 +49,7 @@ from .stages import (
     score_stats,
     train_command,
 )
+from .table4_claims import comparisons, summarise
 
 logger = logging.getLogger("swinplus-table4")
 
@@ -229,53 +230,6 @@ def plot_learning_curves(cells: list[dict], path: Path) -> None:
     plt.close(fig)
 
 
-def summarise(cells: list[dict], backbone: str) -> dict:
-    mine = [c for c in cells if c["backbone"] == backbone]
-    seed_means = [float(np.mean(c["scores"])) for c in mine]
-    acc = [c["heldout"] for c in mine]
-    all_scores = [s for c in mine for s in c["scores"]]
-    return {
-        "acc_mean": float(np.mean(acc)),
-        "acc_std": float(np.std(acc)),
-        "best": float(max(all_scores)),
-        "avg_mean": float(np.mean(seed_means)),
-        "avg_std": float(np.std(seed_means)),
-        "seed_means": seed_means,
-        "episodes": len(all_scores),
-    }
-
-
-def comparisons(summary: dict[str, dict]) -> list[str]:
-    """The paper's claims about Table 4, each checked against our figures."""
-    s = summary
-    out = []
-
-    def claim(text: str, ok: bool) -> None:
-        out.append(f"- {text}: **{'agrees' if ok else 'does not agree'}** here.")
-
-    claim(
-        "Swin+ has lower accuracy than Swin and ViT (paper: 86.4 % vs 98.0 % and 95.1 %)",
-        s["swinplus"]["acc_mean"] < min(s["swin"]["acc_mean"], s["vit"]["acc_mean"]),
-    )
-    claim(
-        "DT has by far the lowest accuracy (paper: 23.6 %)",
-        s["dt"]["acc_mean"] < min(s[b]["acc_mean"] for b in ("swinplus", "swin", "vit")),
-    )
-    claim(
-        "Swin+ has the highest average score (paper: 286 vs 60, 227, 251)",
-        s["swinplus"]["avg_mean"] > max(s[b]["avg_mean"] for b in ("swin", "vit", "dt")),
-    )
-    claim(
-        "Swin+ has the highest best score (paper: 1700 vs 780, 500, 680)",
-        s["swinplus"]["best"] > max(s[b]["best"] for b in ("swin", "vit", "dt")),
-    )
-    claim(
-        "Swin+ scores more on average than Swin (paper: 286 vs 60, the augmentation's effect)",
-        s["swinplus"]["avg_mean"] > s["swin"]["avg_mean"],
-    )
-    return out
-
-
 def write_results(path: Path, plots: str, info: dict) -> None:
     s = info["summary"]
     ref = info["reference"]
@@ -292,7 +246,8 @@ def write_results(path: Path, plots: str, info: dict) -> None:
         f"`--dataset.eval_split={EVAL_SPLIT}` holds out episode(s) {info['heldout_episodes']}, "
         "on which accuracy is measured.",
         f"- Budget, the same for every backbone: {info['steps']} steps x batch {info['batch_size']} "
-        f"(~{info['epochs']:.1f} epochs of the training frames), training seeds {info['seeds']}. The paper "
+        f"(~{info['epochs']:.1f} epochs of the training frames{_budget_note(info)}), training seeds "
+        f"{info['seeds']}. The paper "
         "trains 100 epochs; on this CPU that is about 6.7 h per run (docs/performance.md), so this table "
         "compares the backbones early in training, not converged.",
         f"- Policy: {_policy_line(info)}.",
@@ -300,7 +255,16 @@ def write_results(path: Path, plots: str, info: dict) -> None:
         f"{info['episodes_per_ckpt'] * len(info['seeds'])} per backbone.",
         "- Accuracy: the held-out accuracy of the head(s) `select_action` uses (`inference_head=mean`), "
         "mean ± std over training seeds. Best score: the best episode over all seeds. Average score: "
-        "mean ± std over training seeds of each seed's mean score.",
+        "mean ± std over training seeds of each seed's mean score. The claims below compare backbones "
+        "game by game on the same game seeds instead, with standard errors.",
+        *(
+            [
+                f"- Expert scores: taken from `{info['expert_from']}`, a `swinplus-pipeline` report played on "
+                "the same game seeds with the same protocol, not played again; the random agent is played here."
+            ]
+            if info.get("expert_from")
+            else []
+        ),
         "",
         "| Model | Accuracy (ours) | Best score (ours) | Avg. score (ours) | Accuracy (paper) | "
         "Best (paper) | Avg. (paper) |",
@@ -332,7 +296,7 @@ def write_results(path: Path, plots: str, info: dict) -> None:
         "",
         "## The paper's claims, checked",
         "",
-        *comparisons(s),
+        *comparisons(s, info["cells"]),
     ]
     dt, rest = s["dt"]["acc_mean"], max(s[b]["acc_mean"] for b in ("swinplus", "swin", "vit"))
     if "heldout_repeat_fraction" in info and dt > rest:
@@ -371,6 +335,13 @@ def write_results(path: Path, plots: str, info: dict) -> None:
     lines += [f"- `{c['checkpoint']}`" for c in info["cells"]]
     lines.append("")
     path.write_text("\n".join(lines))
+
+
+def _budget_note(info: dict) -> str:
+    main_job = SCALES["default"]
+    if info["steps"] == main_job.steps and info["batch_size"] == main_job.batch_size:
+        return ": the main job's budget"
+    return f"; the main job trains {main_job.steps} steps x batch {main_job.batch_size}"
 
 
 def _policy_line(info: dict) -> str:
@@ -528,6 +499,7 @@ def main(argv: list[str] | None = None) -> None:
         ),
         "reference": {"random": score_stats(random_scores), "expert": score_stats(expert_scores)},
         "reference_scores": {"random": random_scores, "expert": expert_scores},
+        "expert_from": str(args.reference_report) if args.reference_report else None,
         "cells": cells,
         "wall_s": time.perf_counter() - t_start,
     }

@@ -5,41 +5,82 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from lerobot_swinplus import reproduce
+from lerobot_swinplus import reproduce, table4_claims
 
 
 def cell(backbone: str, seed: int, acc: float, scores: list[float]) -> dict:
+    """A finished cell as swinplus-table4 keeps it; training seed i plays the i-th block of game seeds."""
     return {
         "backbone": backbone,
         "seed": seed,
         "heldout": acc,
         "scores": scores,
+        "game_seeds": [1000 + 10 * (seed - 1) + i for i in range(len(scores))],
         "checkpoint": "c",
         "curves": [],
     }
 
 
+def table(accs: dict[str, list[float]], means: dict[str, float], noise: float) -> list[dict]:
+    """Three training seeds x 10 games per backbone: `means[b]` plus the same game-seed pattern for
+    every backbone (so paired differences cancel it) plus `noise` that differs per backbone."""
+    rng = np.random.default_rng(0)
+    pattern = rng.normal(0, 100, size=30)
+    cells = []
+    for b in reproduce.BACKBONES:
+        jitter = rng.normal(0, noise, size=30)
+        for i in range(3):
+            block = slice(10 * i, 10 * i + 10)
+            cells.append(cell(b, i + 1, accs[b][i], list(means[b] + pattern[block] + jitter[block])))
+    return cells
+
+
+PAPER_ACCS = {
+    "swinplus": [0.85, 0.86, 0.87],
+    "swin": [0.97, 0.98, 0.99],
+    "vit": [0.94, 0.95, 0.96],
+    "dt": [0.23, 0.24, 0.25],
+}
+PAPER_MEANS = {"swinplus": 286.0, "swin": 60.0, "vit": 227.0, "dt": 251.0}
+
+
+def verdicts(cells: list[dict]) -> list[str]:
+    summary = {b: table4_claims.summarise(cells, b) for b in reproduce.BACKBONES}
+    return [line.split("**")[1] for line in table4_claims.comparisons(summary, cells)]
+
+
 def test_summary_is_over_seeds() -> None:
     cells = [cell("vit", 1, 0.5, [100, 300]), cell("vit", 2, 0.7, [50, 50])]
-    s = reproduce.summarise(cells, "vit")
+    s = table4_claims.summarise(cells, "vit")
     assert s["acc_mean"] == pytest.approx(0.6) and s["acc_std"] == pytest.approx(0.1)
     assert s["best"] == 300 and s["seed_means"] == [200, 50]
     assert s["avg_mean"] == pytest.approx(125) and s["avg_std"] == pytest.approx(75) and s["episodes"] == 4
 
 
+def test_paired_difference_pairs_the_same_game_seeds() -> None:
+    cells = [cell("swin", 1, 0.5, [100, 300, 200]), cell("vit", 1, 0.5, [90, 280, 160])]
+    d, se, n = table4_claims.paired_score_difference(cells, "swin", "vit")
+    assert n == 3 and d == pytest.approx(70 / 3)
+    assert se == pytest.approx(np.std([10, 20, 40], ddof=1) / np.sqrt(3))
+
+
 def test_claims_follow_the_figures() -> None:
-    paper_like = {
-        "swinplus": {"acc_mean": 0.86, "avg_mean": 286, "best": 1700},
-        "swin": {"acc_mean": 0.98, "avg_mean": 60, "best": 780},
-        "vit": {"acc_mean": 0.95, "avg_mean": 227, "best": 500},
-        "dt": {"acc_mean": 0.24, "avg_mean": 251, "best": 680},
-    }
-    assert all("**agrees**" in line for line in reproduce.comparisons(paper_like))
-    paper_like["swin"]["avg_mean"] = 300
-    lines = reproduce.comparisons(paper_like)
-    assert sum("does not agree" in line for line in lines) == 2  # highest average, and above Swin
+    assert verdicts(table(PAPER_ACCS, PAPER_MEANS, noise=5)) == ["agrees"] * 5
+    # Swin above Swin+ beyond the noise: the two average-score claims fail, the rest still hold.
+    means = {**PAPER_MEANS, "swin": 400.0}
+    assert verdicts(table(PAPER_ACCS, means, noise=5)) == ["agrees", "agrees"] + ["does not agree"] * 3
+
+
+def test_differences_inside_the_noise_and_ties_are_not_called() -> None:
+    # Swin+ 10 points above the others per game with 300 points of per-game noise: not separated.
+    near = {b: 250.0 for b in reproduce.BACKBONES} | {"swinplus": 260.0}
+    lines = verdicts(table(PAPER_ACCS, near, noise=300))
+    assert lines[2] == "not separated" and lines[3] == "not separated"
+    tied = [cell(b, i, 0.4, [60.0] * 10) for b in reproduce.BACKBONES for i in (1, 2, 3)]
+    assert verdicts(tied) == ["not separated"] * 5
 
 
 def test_expert_reference_taken_from_a_main_job_report(tmp_path: Path) -> None:
