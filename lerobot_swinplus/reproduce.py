@@ -251,6 +251,11 @@ def write_results(path: Path, plots: str, info: dict) -> None:
         "trains 100 epochs; on this CPU that is about 6.7 h per run (docs/performance.md), so this table "
         "compares the backbones early in training, not converged.",
         f"- Policy: {_policy_line(info)}.",
+        "- Not the main job's protocol: here lerobot-train holds the held-out episodes out of the "
+        "training set (the main job trains on every recorded episode and measures accuracy on episodes "
+        f"recorded apart), the training seeds are {info['seeds']} (the main job's is 1000), and each "
+        f"checkpoint plays {info['episodes_per_ckpt']} games (the main job's plays 30), so the swinplus "
+        "row is not the main job's report figure.",
         f"- Game: {info['protocol']}; {info['episodes_per_ckpt']} episodes per checkpoint, so "
         f"{info['episodes_per_ckpt'] * len(info['seeds'])} per backbone.",
         "- Accuracy: the held-out accuracy of the head(s) `select_action` uses (`inference_head=mean`), "
