@@ -318,11 +318,13 @@ def write_results(path: Path, plots: str, info: dict) -> None:
         lines += [
             "",
             f"Every checkpoint of every backbone scored exactly {distinct[0]:.0f} in every episode, so at this "
-            "budget the game score does not separate the backbones at all: the score claims above fail "
-            "by ties, not by another backbone winning. The accuracy rows are the only comparison this "
+            "budget the game score does not separate the backbones at all: the score claims above are "
+            "not separated, no backbone wins. The accuracy rows are the only comparison this "
             "run supports. docs/main_job.md describes the failure mode (the policy holds one direction "
             "into a wall until the ghosts take every life) and what longer training does to it.",
         ]
+    else:
+        lines += _stuck_backbones(info["cells"])
     lines += [
         "",
         "## Plots",
@@ -340,6 +342,34 @@ def write_results(path: Path, plots: str, info: dict) -> None:
     lines += [f"- `{c['checkpoint']}`" for c in info["cells"]]
     lines.append("")
     path.write_text("\n".join(lines))
+
+
+def _stuck_backbones(cells: list[dict]) -> list[str]:
+    """A paragraph on the backbones whose every game ended on one score (a policy that does not play),
+    with their last logged training loss per head, beside the others' (a loss near ln(actions) is a
+    guess)."""
+
+    def last_head_losses(backbone: str) -> list[float]:
+        mine = [c["curves"][-1] for c in cells if c["backbone"] == backbone and c["curves"]]
+        return [v for r in mine for k, v in r.items() if k.startswith("loss_h")]
+
+    stuck = {
+        b: {x for c in cells if c["backbone"] == b for x in c["scores"]}
+        for b in BACKBONES
+        if len({x for c in cells if c["backbone"] == b for x in c["scores"]}) == 1
+    }
+    if not stuck:
+        return []
+    losses = ", ".join(f"{b} {np.mean(x):.2f}" for b in BACKBONES if (x := last_head_losses(b)))
+    return [
+        "",
+        f"{', '.join(f'`{b}`' for b in stuck)} scored exactly "
+        f"{' / '.join(sorted({f'{next(iter(v)):.0f}' for v in stuck.values()}))} in every game of every "
+        "seed: they do "
+        "not play at this budget (docs/main_job.md's failure mode: one direction held into a wall until "
+        "the ghosts take every life), so the claims above compare playing backbones with ones that do not."
+        + (f" Last logged training loss per head, mean over seeds and heads: {losses}." if losses else ""),
+    ]
 
 
 def _budget_note(info: dict) -> str:

@@ -83,6 +83,18 @@ def test_differences_inside_the_noise_and_ties_are_not_called() -> None:
     assert verdicts(tied) == ["not separated"] * 5
 
 
+def test_backbones_that_never_change_score_are_named() -> None:
+    cells = table(PAPER_ACCS, PAPER_MEANS, noise=5)
+    for c in cells:
+        if c["backbone"] in ("vit", "dt"):
+            c["scores"] = [60.0] * len(c["scores"])
+        c["curves"] = [{"step": 1, "loss_h0": 1.2, "loss_h1": 1.4}]
+    (text,) = [line for line in reproduce._stuck_backbones(cells) if line]
+    assert text.startswith("`vit`, `dt` scored exactly 60 in every game of every seed")
+    assert "swinplus 1.30, swin 1.30, vit 1.30, dt 1.30" in text
+    assert reproduce._stuck_backbones(table(PAPER_ACCS, PAPER_MEANS, noise=5)) == []
+
+
 def test_expert_reference_taken_from_a_main_job_report(tmp_path: Path) -> None:
     report = tmp_path / "report.json"
     report.write_text(json.dumps({"per_episode": {"seeds": [1000, 1001, 1002], "expert": [5.0, 6.0, 7.0]}}))
