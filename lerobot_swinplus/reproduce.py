@@ -353,11 +353,8 @@ def _stuck_backbones(cells: list[dict]) -> list[str]:
         mine = [c["curves"][-1] for c in cells if c["backbone"] == backbone and c["curves"]]
         return [v for r in mine for k, v in r.items() if k.startswith("loss_h")]
 
-    stuck = {
-        b: {x for c in cells if c["backbone"] == b for x in c["scores"]}
-        for b in BACKBONES
-        if len({x for c in cells if c["backbone"] == b for x in c["scores"]}) == 1
-    }
+    distinct = {b: {x for c in cells if c["backbone"] == b for x in c["scores"]} for b in BACKBONES}
+    stuck = {b: v for b, v in distinct.items() if len(v) == 1}
     if not stuck:
         return []
     losses = ", ".join(f"{b} {np.mean(x):.2f}" for b in BACKBONES if (x := last_head_losses(b)))
