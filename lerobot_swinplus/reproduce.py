@@ -63,6 +63,10 @@ STATE_FILE = "table4.json"
 NOT_COMPARED = ("output", "overwrite", "resume", "jobs", "docs", "render_only")
 
 BACKBONES = ("swinplus", "swin", "vit", "dt")
+# Minutes one cell took (train + eval, one thread, two cells side by side on the 2-core machine), mean
+# of the three seeds in the 2026-12 re-run's cell.json files: the longest cells start first, so the
+# last one does not run alone at the end (seed-major order left DT alone for its last ~20 minutes).
+CELL_MINUTES = {"swinplus": 17.7, "swin": 17.0, "vit": 26.6, "dt": 32.3}
 LABELS = {
     "swinplus": "Preprocessor + Swin Transformer+ + Action model (proposed)",
     "swin": "Preprocessor + Swin Transformer + Action model",
@@ -85,6 +89,11 @@ def policy_args(recipe: str, backbone: str) -> tuple[str, ...]:
         raise ValueError(f"`policy_recipe` must be one of {POLICY_RECIPES}, got {recipe!r}")
     extra = playing_policy_args(backbone) if recipe == "playing" else ()
     return (f"--policy.backbone={backbone}", *extra)
+
+
+def job_order(backbones: list[str], seeds: list[int]) -> list[tuple[str, int]]:
+    """(backbone, seed) cells, longest first (CELL_MINUTES), seeds in the given order within a backbone."""
+    return sorted(((b, s) for s in seeds for b in backbones), key=lambda job: -CELL_MINUTES[job[0]])
 
 
 def cell_game_seeds(first: int, per_cell: int, seed_index: int, mode: str) -> list[int]:
@@ -502,12 +511,13 @@ def main(argv: list[str] | None = None) -> None:
     }
     game_seeds = sorted({g for gs in per_seed.values() for g in gs})
 
-    jobs = [(b, s) for s in seeds for b in backbones]
+    jobs = job_order(backbones, seeds)
     with ThreadPoolExecutor(max_workers=args.jobs) as pool:
         futures = [pool.submit(train_one, args, b, s, steps, per_seed[s]) for b, s in jobs]
         # The reference agents play on this thread meanwhile (they are light next to training).
         random_scores, expert_scores = reference_scores(args, game_seeds)
         cells = [f.result() for f in futures]
+    cells.sort(key=lambda c: (seeds.index(c["seed"]), backbones.index(c["backbone"])))
 
     info = {
         "command": " ".join(["swinplus-table4", *(argv if argv is not None else sys.argv[1:])]),

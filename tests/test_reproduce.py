@@ -169,6 +169,13 @@ def test_each_backbone_plays_every_game_seed_once_over_its_training_seeds() -> N
         reproduce.cell_game_seeds(1000, 10, 0, "mixed")
 
 
+def test_cells_start_longest_first_and_every_cell_runs_once() -> None:
+    jobs = reproduce.job_order(["swinplus", "swin", "vit", "dt"], [1, 2, 3])
+    assert sorted(jobs) == sorted((b, s) for b in ("swinplus", "swin", "vit", "dt") for s in (1, 2, 3))
+    assert [b for b, _ in jobs[:6]] == ["dt"] * 3 + ["vit"] * 3
+    assert [s for b, s in jobs if b == "swin"] == [1, 2, 3]
+
+
 def test_an_interrupted_table_resumes_from_its_finished_cells(mspacman_dataset: Path, tmp_path: Path) -> None:
     """A finished cell is kept (not trained again), a cell without `cell.json` is redone, and a
     resume with another budget is refused, naming the flag."""
