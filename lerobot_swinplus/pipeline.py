@@ -68,6 +68,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=int, help="expert episodes to record (overrides the scale)")
     p.add_argument("--epochs", type=float, help="round-0 training epochs (overrides the scale's steps)")
     p.add_argument("--steps", type=int, help="round-0 training steps (overrides epochs)")
+    p.add_argument(
+        "--train-processes",
+        type=int,
+        help="lerobot-train processes, data-parallel through accelerate (overrides the scale)",
+    )
     p.add_argument("--dagger-rounds", type=int, help="DAgger rounds after round 0 (overrides the scale)")
     p.add_argument("--dagger-episodes", type=int, help="episodes recorded per DAgger round")
     p.add_argument("--dagger-steps", type=int, help="training steps per DAgger round (overrides the scale)")
@@ -120,6 +125,7 @@ def recipe_from(args: argparse.Namespace) -> Recipe:
         "episodes": args.episodes,
         "epochs": args.epochs,
         "steps": args.steps,
+        "train_processes": args.train_processes,
         "dagger_rounds": args.dagger_rounds,
         "dagger_episodes": args.dagger_episodes,
         "dagger_steps": args.dagger_steps,
@@ -138,6 +144,7 @@ def recipe_from(args: argparse.Namespace) -> Recipe:
 _AT_LEAST = {
     "episodes": 1,
     "steps": 1,
+    "train_processes": 1,
     "dagger_rounds": 0,
     "dagger_episodes": 1,
     "dagger_steps": 1,

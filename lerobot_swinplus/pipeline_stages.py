@@ -181,8 +181,11 @@ def train_stage(job: Job, r: int, steps: int, init: Path | None, eval_split: flo
                 job.recipe.policy_args,
                 init=init,
                 eval_split=eval_split,
+                processes=job.recipe.train_processes,
             ),
             log,
+            # One thread per process: two single-thread processes outrun one with two threads here.
+            threads=1 if job.recipe.train_processes > 1 else None,
         )
         first = sum(x["steps"] for x in job.rounds if x["round"] < r)
         rows = parse_train_log(text, log_freq, first_step=first)
@@ -446,7 +449,9 @@ def behaviour_cloning_stage(job: Job) -> tuple[Path, dict | None, float]:
         size = convert_stage(job, job.demos, job.dataset(0), "round0")
     split = AGC_EVAL_SPLIT if job.args.agc_root else 0.0
     frames = size["frames"] if not split else _train_frames(job.dataset(0), split)
-    steps = job.recipe.steps or steps_for(frames, job.recipe.epochs, job.recipe.batch_size)
+    steps = job.recipe.steps or steps_for(
+        frames, job.recipe.epochs, job.recipe.batch_size * job.recipe.train_processes
+    )
     job.set_round({"round": 0, "frames": frames, "new_frames": frames, "steps": steps, **_train_time(job, 0)})
     return train_stage(job, 0, steps, init=None, eval_split=split), expert, split
 

@@ -16,7 +16,10 @@ class Recipe:
     epochs: float  # round 0: passes over the expert frames (unless `steps` is set)
     policy_args: tuple[str, ...] = ()
     noise: float = 0.0  # probability of a random press while recording (labels stay the expert's)
-    batch_size: int = 16
+    batch_size: int = 16  # per lerobot-train process
+    # lerobot-train processes (`accelerate launch`, data-parallel, one thread each); the effective batch
+    # is batch_size x train_processes.
+    train_processes: int = 1
     record_max_steps: int | None = None  # cap on decisions per recorded episode (None: to game over)
     dagger_rounds: int = 0
     dagger_episodes: int = 8  # episodes recorded per round
@@ -32,7 +35,14 @@ class Recipe:
     steps: int | None = None  # round-0 training steps; fixes the budget whatever the frames recorded
 
     def __post_init__(self) -> None:
-        for name in ("episodes", "batch_size", "workers", "dagger_episodes", "dagger_steps"):
+        for name in (
+            "episodes",
+            "batch_size",
+            "train_processes",
+            "workers",
+            "dagger_episodes",
+            "dagger_steps",
+        ):
             if getattr(self, name) < 1:
                 raise ValueError(f"`{name}` must be >= 1, got {getattr(self, name)}")
         if self.epochs <= 0:

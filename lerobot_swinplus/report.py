@@ -129,6 +129,16 @@ def _score_row(name: str, st: dict[str, float]) -> str:
     return f"| {name} | {st['n']} | {st['mean']:.1f} | {st['std']:.1f} | {st['min']:.0f} | {st['max']:.0f} |"
 
 
+def _batch_line(rec: dict[str, Any]) -> str:
+    n = rec.get("train_processes", 1)
+    if n == 1:
+        return f"Batch {rec['batch_size']} per step, one lerobot-train process."
+    return (
+        f"Batch {rec['batch_size']} per step on each of {n} lerobot-train processes (`accelerate launch`, "
+        f"data-parallel, one thread each): {rec['batch_size'] * n} samples per step."
+    )
+
+
 def write_report(out: Path, info: dict[str, Any]) -> Path:
     """Write `out/report.md` and `out/report.json` from the job's figures; returns the .md path."""
     d, rec = info["data"], info["recipe"]
@@ -163,7 +173,7 @@ def write_report(out: Path, info: dict[str, Any]) -> Path:
         "in which the latest checkpoint acts (the expert with probability beta) and the expert labels "
         "every visited state, adds them to the data and continues training from that checkpoint "
         "(`lerobot-train --policy.path`). The policy's score in a round is that of the episodes it played "
-        "while recording them (recording seeds, not the evaluation seeds).",
+        "while recording them (recording seeds, not the evaluation seeds). " + _batch_line(rec),
         "",
         "| round | data frames | new frames | steps | train min | policy acting: episodes | mean score | actors |",
         "|---|---|---|---|---|---|---|---|",

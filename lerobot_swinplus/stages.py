@@ -104,13 +104,30 @@ def train_command(
     init: Path | None = None,
     repo_id: str = REPO_ID,
     eval_split: float = 0.0,
+    processes: int = 1,
 ) -> list[str]:
     """`lerobot-train` on `dataset`: a new `--policy.type=swinplus` with `policy_args`, or, with `init`,
     training continued from that checkpoint (`--policy.path`, its config and preprocessor kept). One
-    loader worker and one checkpoint at the end."""
+    loader worker per process and one checkpoint at the end. With `processes` > 1 it runs under
+    `accelerate launch` (LeRobot's data-parallel path, gloo on the CPU; run it with one thread per
+    process), each process drawing `batch_size` samples per step."""
     policy = [f"--policy.path={init}"] if init else ["--policy.type=swinplus", *policy_args]
     split = [f"--dataset.eval_split={eval_split}"] if eval_split else []
+    launch = (
+        [
+            bin_path("accelerate"),
+            "launch",
+            "--multi_gpu",
+            f"--num_processes={processes}",
+            "--num_machines=1",
+            "--mixed_precision=no",
+            "--dynamo_backend=no",
+        ]
+        if processes > 1
+        else []
+    )
     return [
+        *launch,
         bin_path("lerobot-train"),
         *policy,
         f"--dataset.repo_id={repo_id}",

@@ -46,6 +46,15 @@ def test_train_command_continues_from_a_checkpoint(tmp_path: Path) -> None:
     assert "--policy.n_obs_steps=2" not in more
 
 
+def test_train_command_runs_data_parallel_under_accelerate(tmp_path: Path) -> None:
+    one = train_command(tmp_path / "d", tmp_path / "o", 5, 16, 1, 1)
+    two = train_command(tmp_path / "d", tmp_path / "o", 5, 16, 1, 1, processes=2)
+    assert Path(one[0]).name == "lerobot-train"
+    assert Path(two[0]).name == "accelerate" and two[1] == "launch" and "--num_processes=2" in two
+    # The same lerobot-train command follows the launcher's own flags, unchanged.
+    assert two[two.index(one[0]) :] == one
+
+
 def test_recipes_validate() -> None:
     assert SCALES["tiny"].dagger_rounds >= 1 and "--policy.n_obs_steps=2" in SCALES["default"].policy_args
     assert SCALES["paper"].policy_args == () and SCALES["paper"].dagger_rounds == 0
@@ -58,6 +67,8 @@ def test_recipes_validate() -> None:
         Recipe("x", episodes=4, epochs=1.0, dagger_expert_episodes=5)
     with pytest.raises(ValueError, match="steps"):
         Recipe("x", episodes=4, epochs=1.0, steps=0)
+    with pytest.raises(ValueError, match="train_processes"):
+        Recipe("x", episodes=4, epochs=1.0, train_processes=0)
 
 
 def test_a_dagger_round_keeps_every_dagger_episode_and_spread_expert_ones() -> None:

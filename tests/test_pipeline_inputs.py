@@ -19,6 +19,7 @@ from lerobot_swinplus.pipeline import main
         (["--epochs", "-1"], "--epochs must be > 0, got -1.0"),
         (["--eval-episodes", "0"], "--eval-episodes must be >= 1, got 0"),
         (["--dagger-rounds", "-2"], "--dagger-rounds must be >= 0, got -2"),
+        (["--train-processes", "0"], "--train-processes must be >= 1, got 0"),
         (["--noise", "1.5"], "--noise must be in [0, 1], got 1.5"),
         (["--episodes", "4", "--dagger-expert-episodes", "9"], "dagger_expert_episodes"),
         (["--resume", "--overwrite"], "--resume and --overwrite exclude each other"),
