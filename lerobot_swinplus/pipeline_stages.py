@@ -449,9 +449,7 @@ def behaviour_cloning_stage(job: Job) -> tuple[Path, dict | None, float]:
         size = convert_stage(job, job.demos, job.dataset(0), "round0")
     split = AGC_EVAL_SPLIT if job.args.agc_root else 0.0
     frames = size["frames"] if not split else _train_frames(job.dataset(0), split)
-    steps = job.recipe.steps or steps_for(
-        frames, job.recipe.epochs, job.recipe.batch_size * job.recipe.train_processes
-    )
+    steps = job.recipe.steps or steps_for(frames, job.recipe.epochs, job.recipe.effective_batch_size)
     job.set_round({"round": 0, "frames": frames, "new_frames": frames, "steps": steps, **_train_time(job, 0)})
     return train_stage(job, 0, steps, init=None, eval_split=split), expert, split
 

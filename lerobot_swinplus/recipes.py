@@ -17,8 +17,7 @@ class Recipe:
     policy_args: tuple[str, ...] = ()
     noise: float = 0.0  # probability of a random press while recording (labels stay the expert's)
     batch_size: int = 16  # per lerobot-train process
-    # lerobot-train processes (`accelerate launch`, data-parallel, one thread each); the effective batch
-    # is batch_size x train_processes.
+    # lerobot-train processes (`accelerate launch`, data-parallel, one thread each).
     train_processes: int = 1
     record_max_steps: int | None = None  # cap on decisions per recorded episode (None: to game over)
     dagger_rounds: int = 0
@@ -33,6 +32,11 @@ class Recipe:
     noop_max: int | None = None  # agc-record's longest no-op start (None: its default)
     keep_frozen: bool = False  # label frozen boards with the held press instead of NOOP (an ablation)
     steps: int | None = None  # round-0 training steps; fixes the budget whatever the frames recorded
+
+    @property
+    def effective_batch_size(self) -> int:
+        """Samples per optimiser step over all lerobot-train processes."""
+        return self.batch_size * self.train_processes
 
     def __post_init__(self) -> None:
         for name in (

@@ -69,6 +69,7 @@ def test_recipes_validate() -> None:
         Recipe("x", episodes=4, epochs=1.0, steps=0)
     with pytest.raises(ValueError, match="train_processes"):
         Recipe("x", episodes=4, epochs=1.0, train_processes=0)
+    assert Recipe("x", episodes=4, epochs=1.0, train_processes=2).effective_batch_size == 32
 
 
 def test_a_dagger_round_keeps_every_dagger_episode_and_spread_expert_ones() -> None:
