@@ -33,6 +33,7 @@ BENCHES = {
         "--paper-epoch",
     ],
     "profile": ["bench/profile_swinplus.py"],
+    "step_options": ["bench/bench_step_options.py"],
 }
 
 

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from lerobot.configs import FeatureType, NormalizationMode, PreTrainedConfig
-from lerobot.optim import AdamWConfig
+from lerobot.optim import AdamWConfig, OptimizerConfig
 from lerobot.optim.schedulers import CosineDecayWithWarmupSchedulerConfig
 from lerobot.utils.constants import ACTION
 
@@ -26,6 +26,19 @@ ACTION_SELECTIONS = ("argmax", "sample")
 # steps: a decay far longer than any run makes both proportional to the run (2 % warm-up).
 _COSINE_DECAY_STEPS = 1_000_000
 _COSINE_WARMUP_STEPS = 20_000
+
+
+@OptimizerConfig.register_subclass("swinplus_adamw")
+@dataclass
+class FusedAdamWConfig(AdamWConfig):
+    """lerobot's AdamW config with torch's `fused` switch (passed through by `AdamWConfig.build`).
+
+    The fused kernel makes the same update in one pass over all parameters; without it, torch's CPU
+    default is a Python loop of small ops per tensor, which took ~18 % of a training step here
+    (docs/performance.md).
+    """
+
+    fused: bool = True
 
 
 def _pair(name: str, value: Any) -> tuple[int, int]:
@@ -139,6 +152,7 @@ class SwinPlusConfig(PreTrainedConfig):
     optimizer_lr: float = 3e-4
     optimizer_weight_decay: float = 1e-2
     optimizer_grad_clip_norm: float = 10.0
+    optimizer_fused: bool = True  # torch's fused AdamW kernel (same update, faster); False: its default
     scheduler: str = "constant"
 
     # The hub is unreachable by default and training must not fail for want of a repo_id.
@@ -293,11 +307,12 @@ class SwinPlusConfig(PreTrainedConfig):
         if self.num_classes < 2:
             raise ValueError(f"`action_names` must list at least 2 classes, got {self.action_names!r}")
 
-    def get_optimizer_preset(self) -> AdamWConfig:
-        return AdamWConfig(
+    def get_optimizer_preset(self) -> FusedAdamWConfig:
+        return FusedAdamWConfig(
             lr=self.optimizer_lr,
             weight_decay=self.optimizer_weight_decay,
             grad_clip_norm=self.optimizer_grad_clip_norm,
+            fused=self.optimizer_fused,
         )
 
     def get_scheduler_preset(self) -> CosineDecayWithWarmupSchedulerConfig | None:

@@ -79,11 +79,41 @@ def resize_bilinear(x: Tensor, size: tuple[int, int]) -> Tensor:
     """
     if x.device.type != "cpu" or x.requires_grad:
         return F.interpolate(x, size=size, mode="bilinear", align_corners=False)
-    frames = x.float().permute(0, 2, 3, 1).contiguous().numpy()  # (N, H, W, C) for OpenCV
-    out = np.stack([cv2.resize(f, (size[1], size[0]), interpolation=cv2.INTER_LINEAR) for f in frames])
-    if out.ndim == 3:  # OpenCV drops a single channel axis
-        out = out[..., None]
-    return torch.from_numpy(out).permute(0, 3, 1, 2).contiguous()
+    return _cv2_resize_channels_last(x.float().permute(0, 2, 3, 1), size)
+
+
+def _cv2_resize_channels_last(x: Tensor, size: tuple[int, int]) -> Tensor:
+    """OpenCV's bilinear resize of `(N, H, W, C)` float32 on the CPU -> `(N, C, *size)` contiguous."""
+    src = x.contiguous().numpy()
+    dst = np.empty((src.shape[0], size[0], size[1], src.shape[3]), np.float32)
+    for frame, out in zip(src, dst, strict=True):
+        # OpenCV drops a single channel axis on return, but writes in place whatever the channels.
+        cv2.resize(frame, (size[1], size[0]), dst=out, interpolation=cv2.INTER_LINEAR)
+    return torch.from_numpy(dst).permute(0, 3, 1, 2).contiguous()
+
+
+def dynamic_objects(
+    frames: Tensor, background: Tensor, mean: Tensor, std: Tensor, size: tuple[int, int]
+) -> Tensor:
+    """Eq. 1 and the normalisation: `(resize(frames - background) - mean) / std`, `(N, 3, H, W)` ->
+    `(N, 3, *size)`, with `background` `(3, H, W)` and the per-channel `mean`, `std` `(3,)`.
+
+    The resize is linear and its weights sum to one, so the subtraction and the per-channel affine map
+    are applied first, in one pass at the source size (fewer pixels than the model input), straight
+    into the channels-last layout OpenCV reads: about half the time of subtract -> resize ->
+    normalise for a training batch (docs/performance.md), and equal to it within float rounding.
+    """
+    scale = std.reciprocal()
+    offset = (background + mean[:, None, None]) * scale[:, None, None]  # (3, H, W)
+    if frames.device.type != "cpu" or frames.requires_grad or frames.shape[-2:] == size:
+        out = frames * scale[:, None, None] - offset
+        return (
+            out if out.shape[-2:] == size else F.interpolate(out, size, mode="bilinear", align_corners=False)
+        )
+    src = torch.empty(frames.shape[0], *frames.shape[2:], frames.shape[1])  # (N, H, W, 3)
+    torch.mul(frames.permute(0, 2, 3, 1), scale, out=src)
+    src.sub_(offset.permute(1, 2, 0))
+    return _cv2_resize_channels_last(src, size)
 
 
 @ProcessorStepRegistry.register(name="swinplus_preprocessor")
@@ -124,10 +154,8 @@ class SwinPlusPreprocessorStep(ObservationProcessorStep):
             img = img.float() / 255.0
         background, mean, std = self._state_on(img)
         lead = img.shape[:-3]
-        diff = img.float().reshape(-1, *img.shape[-3:]) - background  # Eq. 1, (N, 3, H, W)
-        if diff.shape[-2:] != self.input_size:
-            diff = resize_bilinear(diff, self.input_size)
-        out = (diff - mean[:, None, None]) / std[:, None, None]
+        frames = img.float().reshape(-1, *img.shape[-3:])  # (N, 3, H, W)
+        out = dynamic_objects(frames, background, mean, std, self.input_size)
         observation[self.image_key] = out.reshape(*lead, *out.shape[1:])
         return observation
 

@@ -39,6 +39,7 @@ from .pipeline_job import changed_flags, flag_values, write_json_atomic
 from .recipes import SCALES, playing_policy_args
 from .report import plot_scores
 from .stages import (
+    BASELINE_WORKERS,
     REPO_ID,
     baseline_scores,
     bin_path,
@@ -600,7 +601,7 @@ def reference_scores(args: argparse.Namespace, game_seeds: list[int]) -> tuple[l
     random_scores = baseline_scores("random", game_seeds, _env_kwargs(args))
     expert_scores = _reference_expert(args.reference_report, game_seeds)
     if expert_scores is None:
-        expert_scores = baseline_scores("expert", game_seeds, _env_kwargs(args))
+        expert_scores = baseline_scores("expert", game_seeds, _env_kwargs(args), workers=BASELINE_WORKERS)
     write_json_atomic(path, {"random": random_scores, "expert": expert_scores})
     return random_scores, expert_scores
 

@@ -9,11 +9,13 @@ from __future__ import annotations
 
 import json
 import logging
+import multiprocessing
 import os
 import re
 import signal
 import subprocess
 import sys
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +26,8 @@ from .expert import play_expert_episode, play_random_episode
 logger = logging.getLogger("swinplus")
 
 REPO_ID = "local/mspacman"
+# Processes that play the expert's baseline games (one per core of the 2-core reference machine).
+BASELINE_WORKERS = 2
 
 
 def bin_path(name: str) -> str:
@@ -212,13 +216,30 @@ def score_stats(scores: list[float]) -> dict[str, float]:
     }
 
 
-def baseline_scores(agent: str, seeds: list[int], env_kwargs: dict, progress: bool = True) -> list[float]:
-    """Play `agent` ("random" or "expert") once per seed with the evaluation protocol."""
+def _quiet_emulator() -> None:
+    import ale_py
+
+    ale_py.ALEInterface.setLoggerMode(ale_py.LoggerMode.Error)  # no emulator banner per episode
+
+
+def _play_one(agent: str, seed: int, env_kwargs: dict) -> float:
     play = play_expert_episode if agent == "expert" else play_random_episode
-    return [
-        float(play(seed=s, **env_kwargs)["score"])
-        for s in tqdm(seeds, desc=f"{agent} agent", unit="episode", disable=not progress)
-    ]
+    return float(play(seed=seed, **env_kwargs)["score"])
+
+
+def baseline_scores(
+    agent: str, seeds: list[int], env_kwargs: dict, progress: bool = True, workers: int = 1
+) -> list[float]:
+    """Play `agent` ("random" or "expert") once per seed with the evaluation protocol; scores in
+    seed order. `workers` > 1 plays the episodes in that many processes (each episode is seeded on
+    its own, so the scores do not depend on `workers`)."""
+    bar = dict(total=len(seeds), desc=f"{agent} agent", unit="episode", disable=not progress)
+    if workers <= 1:
+        return [_play_one(agent, s, env_kwargs) for s in tqdm(seeds, **bar)]
+    context = multiprocessing.get_context("spawn")  # the caller may hold threads; fork would copy them
+    with ProcessPoolExecutor(workers, mp_context=context, initializer=_quiet_emulator) as pool:
+        scores = pool.map(_play_one, [agent] * len(seeds), seeds, [env_kwargs] * len(seeds))
+        return list(tqdm(scores, **bar))
 
 
 def dataset_size(root: Path) -> dict:

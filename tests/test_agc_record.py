@@ -211,3 +211,14 @@ def test_expert_and_random_baselines_share_the_protocol() -> None:
     assert (again["score"], again["length"]) == (random["score"], random["length"])  # seeded
     with pytest.raises(ValueError, match="presses"):
         play_expert_episode(seed=0, max_episode_steps=1, action_names=("UP", "DOWN"))
+
+
+def test_baselines_in_two_processes_equal_one_in_seed_order() -> None:
+    from lerobot_swinplus.stages import baseline_scores
+
+    seeds = [1000, 1001, 1002]
+    kwargs = {"max_episode_steps": 300}
+    serial = baseline_scores("random", seeds, kwargs, progress=False)
+    assert len(set(serial)) > 1  # the seeds' games differ, so the order below is checked
+    assert baseline_scores("random", seeds, kwargs, progress=False, workers=2) == serial
+    assert baseline_scores("random", seeds[::-1], kwargs, progress=False, workers=2) == serial[::-1]

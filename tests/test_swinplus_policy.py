@@ -66,6 +66,27 @@ def test_cosine_schedule_spans_the_run_whatever_its_steps() -> None:
         assert all(a >= b for a, b in zip(lrs[warmup:], lrs[warmup + 1 :], strict=False))
 
 
+def test_fused_adamw_preset_makes_the_default_update() -> None:
+    """The preset builds torch's fused AdamW; from the same start its steps match the unfused one."""
+    from lerobot.optim import OptimizerConfig
+
+    preset = make_config().get_optimizer_preset()
+    assert OptimizerConfig.get_choice_name(type(preset)) == "swinplus_adamw"  # saved and parsed by name
+    torch.manual_seed(0)
+    start, grads = torch.randn(64, 8), [torch.randn(64, 8) for _ in range(5)]
+    params = []
+    for fused in (True, False):
+        p = torch.nn.Parameter(start.clone())
+        opt = make_config(optimizer_fused=fused).get_optimizer_preset().build([p])
+        assert opt.defaults["fused"] is fused
+        for g in grads:
+            p.grad = g.clone()
+            opt.step()
+        params.append(p.detach())
+    assert not torch.equal(params[0], start)
+    torch.testing.assert_close(params[0], params[1], atol=1e-6, rtol=1e-5)
+
+
 def test_table3_is_one_frame_with_layernorm() -> None:
     cfg = make_config()
     assert cfg.n_obs_steps == 1 and cfg.observation_delta_indices is None and cfg.token_norm == "layer"
@@ -218,3 +239,18 @@ def test_cpu_resize_matches_torch_interpolate() -> None:
     reference = F.interpolate(x, size=(252, 234), mode="bilinear", align_corners=False)
     assert ours.shape == reference.shape and ours.is_contiguous()
     torch.testing.assert_close(ours, reference, rtol=0, atol=1e-4)
+
+
+def test_dynamic_objects_equals_subtract_resize_normalise() -> None:
+    """The preprocessor's one-pass CPU path (normalise at the source size, then resize) equals Eq. 1
+    in the paper's order through `F.interpolate`."""
+    from lerobot_swinplus.processor_swinplus import dynamic_objects
+
+    torch.manual_seed(0)
+    frames, background = torch.rand(6, 3, 210, 160), torch.rand(3, 210, 160)
+    mean, std = torch.rand(3) - 0.5, torch.rand(3) + 0.1
+    diff = F.interpolate(frames - background, size=(252, 234), mode="bilinear", align_corners=False)
+    reference = (diff - mean[:, None, None]) / std[:, None, None]
+    ours = dynamic_objects(frames, background, mean, std, (252, 234))
+    assert ours.shape == reference.shape and ours.is_contiguous()
+    torch.testing.assert_close(ours, reference, rtol=0, atol=1e-4)  # 3.7e-5 seen
