@@ -74,6 +74,13 @@ PLAYING_POLICY = (
 )
 
 
+# The default job's learning rate, on top of PLAYING_POLICY. Over the same 2,300 steps, training seeds
+# 1000 / 1 / 2 scored 2,344 / 1,308 / 1,140 at Table 3's 3e-4, 2,443 / 2,184 / 1,249 at 6e-4 and
+# 1,959 / 1,648 / 2,019 at 1e-3, the only rate with every seed above 1,550 (docs/quality.md rows
+# 16-17). Measured at this budget only: the long scale and swinplus-table4 keep 3e-4, as measured.
+DEFAULT_LR = ("--policy.optimizer_lr=0.001",)
+
+
 def playing_policy_args(backbone: str) -> tuple[str, ...]:
     """PLAYING_POLICY for `backbone`, with the flags that backbone accepts: the per-token LayerNorm
     switch exists only in the Swin backbones (ViT and DT keep their own norms), and the Decision
@@ -90,7 +97,7 @@ SCALES = {
         episodes=32,
         epochs=1.0,
         steps=2300,  # ~0.7 epoch of the ~56,000 frames; 10 min at ~4 steps/s
-        policy_args=PLAYING_POLICY,
+        policy_args=PLAYING_POLICY + DEFAULT_LR,
         noise=0.1,
         # A DAgger round (8 episodes, 900 steps, ~6 min) measured 2,195 after the round-0 checkpoint's
         # 2,344. On weaker training seeds the round (1,308 -> 1,946, 1,140 -> 1,383) and its 900 steps
