@@ -232,15 +232,7 @@ class PatchEncoder(nn.Module):
         self.norm = token_norm(norm, dim)
 
     def forward(self, x: Tensor) -> Tensor:
-        # Kernel = stride, so the convolution is one matmul over the non-overlapping patches. Written
-        # as that matmul (same weights, same result) its backward avoids mkldnn's convolution
-        # backward, ~9 % of a training step here (docs/performance.md). Like the convolution, rows
-        # and columns beyond the last whole patch are dropped.
-        b, c, h, w = x.shape
-        ph, pw = self.proj.kernel_size
-        gh, gw = h // ph, w // pw
-        x = x[..., : gh * ph, : gw * pw].reshape(b, c, gh, ph, gw, pw).permute(0, 2, 4, 1, 3, 5)
-        return self.norm(F.linear(x.reshape(b, gh, gw, -1), self.proj.weight.flatten(1), self.proj.bias))
+        return self.norm(self.proj(x).permute(0, 2, 3, 1))
 
 
 class LinearPatchEmbedding(nn.Module):

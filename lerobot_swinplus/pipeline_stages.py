@@ -20,7 +20,6 @@ from .pipeline_job import Job
 from .recipes import Recipe, steps_for
 from .report import plot_curves, plot_scores, write_report
 from .stages import (
-    BASELINE_WORKERS,
     REPO_ID,
     baseline_scores,
     bin_path,
@@ -310,14 +309,10 @@ def _play_all(job: Job, ckpt: Path, eval_dir: Path, seeds: list[int]) -> dict[st
         "random", seeds, {**cap, "episode_log_dir": job.episode_logs("random")}, progress=False
     )
     expert_seeds = seeds[: args.expert_episodes] if args.expert_episodes else seeds
-    # Two processes: in one, the expert's 30 games took 371 s against lerobot-eval's 200 s, and the
-    # core lerobot-eval freed sat idle meanwhile (runs of the default job).
+    # One process: lerobot-eval is the stage's critical path, and two expert processes beside it
+    # doubled its time (200 -> 432 s, docs/performance.md).
     expert_scores = baseline_scores(
-        "expert",
-        expert_seeds,
-        {**cap, "episode_log_dir": job.episode_logs("expert")},
-        progress=False,
-        workers=BASELINE_WORKERS,
+        "expert", expert_seeds, {**cap, "episode_log_dir": job.episode_logs("expert")}, progress=False
     )
     finish(proc, job.logs / "eval.log")
     return {"policy": eval_scores(eval_dir), "random": random_scores, "expert": expert_scores}

@@ -99,10 +99,11 @@ SCALES = {
         steps=2300,  # ~0.7 epoch of the ~56,000 frames; 10 min at ~4 steps/s
         policy_args=PLAYING_POLICY + DEFAULT_LR,
         noise=0.1,
-        # A DAgger round (8 episodes, 900 steps, ~6 min) measured 2,195 after the round-0 checkpoint's
-        # 2,344. On weaker training seeds the round (1,308 -> 1,946, 1,140 -> 1,383) and its 900 steps
-        # alone (-> 1,554, 1,467) both help, but the round fits 25 min only with fewer round-0 steps,
-        # and 2,000 + the round scored 1,420 (docs/quality.md rows 7-15).
+        # At lr 3e-4 (not re-measured at 1e-3): a DAgger round (8 episodes, 900 steps, ~6 min) measured
+        # 2,195 after the round-0 checkpoint's 2,344. On weaker training seeds the round (1,308 ->
+        # 1,946, 1,140 -> 1,383) and its 900 steps alone (-> 1,554, 1,467) both help, but the round
+        # fits 25 min only with fewer round-0 steps, and 2,000 + the round scored 1,420 (docs/quality.md
+        # rows 7-15).
         dagger_rounds=0,
         dagger_episodes=8,
         dagger_steps=900,

@@ -389,7 +389,7 @@ def _budget_note(info: dict) -> str:
 def _policy_line(info: dict) -> str:
     recipe = info.get("policy_recipe", "paper")
     what = (
-        "the main job's playing recipe (docs/quality.md)"
+        "the main job's playing recipe at the learning rate of Table 3 (docs/quality.md)"
         if recipe == "playing"
         else "the paper's Table 3 configuration"
     )

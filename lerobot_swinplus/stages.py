@@ -26,7 +26,7 @@ from .expert import play_expert_episode, play_random_episode
 logger = logging.getLogger("swinplus")
 
 REPO_ID = "local/mspacman"
-# Processes that play the expert's baseline games (one per core of the 2-core reference machine).
+# Processes for the expert's baseline games when nothing else runs (swinplus-table4's references).
 BASELINE_WORKERS = 2
 
 

@@ -211,18 +211,3 @@ def test_eval_bias_cache_follows_the_parameters() -> None:
         reference = fresh(x)
     torch.testing.assert_close(changed, reference.detach(), rtol=1e-6, atol=1e-6)
     assert not torch.allclose(changed, first)
-
-
-@pytest.mark.parametrize("size", [(252, 234), (40, 30)])  # whole patches; a remainder the conv drops
-def test_patch_encoder_matmul_equals_its_convolution(size: tuple[int, int]) -> None:
-    torch.manual_seed(0)
-    enc = backbone_swinplus.PatchEncoder(6, 32, (18, 13), norm="none")
-    x = torch.randn(2, 6, *size, requires_grad=True)
-    out = enc(x)
-    ref = enc.proj(x).permute(0, 2, 3, 1)
-    assert out.shape == ref.shape == (2, size[0] // 18, size[1] // 13, 32)
-    torch.testing.assert_close(out, ref, atol=1e-5, rtol=1e-5)
-    grads = torch.autograd.grad(out.square().sum(), (x, enc.proj.weight, enc.proj.bias))
-    ref_grads = torch.autograd.grad(ref.square().sum(), (x, enc.proj.weight, enc.proj.bias))
-    for g, r in zip(grads, ref_grads, strict=True):
-        torch.testing.assert_close(g, r, atol=1e-4, rtol=1e-4)
