@@ -1,4 +1,4 @@
-"""What each training-step optimisation buys: the main job's policy with and without each one.
+"""What the training-step optimisations buy: the main job's policy with and without each one.
 
     HF_HUB_OFFLINE=1 .venv/bin/python bench/bench_step_options.py [--batch 16] [--repeats 30]
 
@@ -6,10 +6,10 @@ The policy is the main job's (`PLAYING_POLICY`: two frames, no token LayerNorm, 
 step is forward, Eq. 6 loss, backward, gradient clipping at 10 (as lerobot-train does) and the
 optimiser step, on preprocessed `(B, 2, 3, 252, 234)` inputs, at 2 threads. Variants:
 
-- `before`: the patch encoder through `nn.Conv2d`, torch's default (unfused) AdamW;
-- `fused AdamW`: `--policy.optimizer_fused=true` (the default now);
-- `patch matmul`: the patch encoder as one matmul over its non-overlapping patches (now always);
-- `both`: what `lerobot-train --policy.type=swinplus` runs now.
+- `before`: torch's default AdamW (on the CPU a loop of small ops per tensor);
+- `fused AdamW (now)`: `--policy.optimizer_fused=true`, the default now;
+- `fused AdamW + patch matmul (not kept)`: also the patch encoder's convolution computed as one
+  matmul over its non-overlapping patches (tried and reverted: see docs/performance.md).
 
 All variants start from the same weights and are timed round-robin, one step of each in turn, so
 drifting load hits them alike; the table gives medians.
@@ -28,6 +28,7 @@ from collections.abc import Callable
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 from lerobot.configs import FeatureType, PolicyFeature
 from torch import Tensor
 
@@ -36,12 +37,16 @@ from lerobot_swinplus.backbone_swinplus import PatchEncoder
 from lerobot_swinplus.processor_swinplus import dynamic_objects, resize_bilinear
 
 H, W = 252, 234
-MATMUL_FORWARD = PatchEncoder.forward
+CONV_FORWARD = PatchEncoder.forward
 
 
-def conv_forward(self: PatchEncoder, x: Tensor) -> Tensor:
-    """The patch encoder as it was: the convolution itself."""
-    return self.norm(self.proj(x).permute(0, 2, 3, 1))
+def matmul_forward(self: PatchEncoder, x: Tensor) -> Tensor:
+    """The patch encoder's convolution (kernel = stride) as one matmul over whole patches."""
+    b, c, h, w = x.shape
+    ph, pw = self.proj.kernel_size
+    gh, gw = h // ph, w // pw
+    x = x[..., : gh * ph, : gw * pw].reshape(b, c, gh, ph, gw, pw).permute(0, 2, 4, 1, 3, 5)
+    return self.norm(F.linear(x.reshape(b, gh, gw, -1), self.proj.weight.flatten(1), self.proj.bias))
 
 
 def main_job_policy(fused: bool) -> SwinPlusPolicy:
@@ -65,7 +70,7 @@ def make_step(fused: bool, matmul: bool, batch: dict[str, Tensor]) -> Callable[[
     opt = preset.build(policy.parameters())
 
     def step() -> None:
-        PatchEncoder.forward = MATMUL_FORWARD if matmul else conv_forward
+        PatchEncoder.forward = matmul_forward if matmul else CONV_FORWARD
         loss, _ = policy.forward(batch)
         loss.backward()
         torch.nn.utils.clip_grad_norm_(policy.parameters(), preset.grad_clip_norm)
@@ -115,9 +120,8 @@ def main() -> None:
     }
     variants = {
         "before": make_step(False, False, batch),
-        "fused AdamW": make_step(True, False, batch),
-        "patch matmul": make_step(False, True, batch),
-        "both (now)": make_step(True, True, batch),
+        "fused AdamW (now)": make_step(True, False, batch),
+        "fused AdamW + patch matmul (not kept)": make_step(True, True, batch),
     }
     for step in variants.values():
         step()
@@ -128,7 +132,7 @@ def main() -> None:
             t = time.perf_counter()
             step()
             times[name].append(time.perf_counter() - t)
-    PatchEncoder.forward = MATMUL_FORWARD
+    PatchEncoder.forward = CONV_FORWARD
     print(
         f"machine: {platform.machine()}, {torch.get_num_threads()} torch threads; torch {torch.__version__}"
     )

@@ -309,8 +309,8 @@ def _play_all(job: Job, ckpt: Path, eval_dir: Path, seeds: list[int]) -> dict[st
         "random", seeds, {**cap, "episode_log_dir": job.episode_logs("random")}, progress=False
     )
     expert_seeds = seeds[: args.expert_episodes] if args.expert_episodes else seeds
-    # One process: lerobot-eval is the stage's critical path, and two expert processes beside it
-    # doubled its time (200 -> 432 s, docs/performance.md).
+    # One process: lerobot-eval is the stage's critical path. In a run with two expert processes
+    # beside it, it took 432 s instead of ~200 (docs/performance.md).
     expert_scores = baseline_scores(
         "expert", expert_seeds, {**cap, "episode_log_dir": job.episode_logs("expert")}, progress=False
     )
