@@ -34,8 +34,8 @@ class FusedAdamWConfig(AdamWConfig):
     """lerobot's AdamW config with torch's `fused` switch (passed through by `AdamWConfig.build`).
 
     The fused kernel makes the same update in one pass over all parameters; without it, torch's CPU
-    default is a Python loop of small ops per tensor, which took ~18 % of a training step here
-    (docs/performance.md).
+    default is a Python loop of small ops per tensor. The main job's training step is 1.13x faster
+    with it (docs/performance.md).
     """
 
     fused: bool = True

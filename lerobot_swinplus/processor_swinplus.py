@@ -100,8 +100,8 @@ def dynamic_objects(
 
     The resize is linear and its weights sum to one, so the subtraction and the per-channel affine map
     are applied first, in one pass at the source size (fewer pixels than the model input), straight
-    into the channels-last layout OpenCV reads: about half the time of subtract -> resize ->
-    normalise for a training batch (docs/performance.md), and equal to it within float rounding.
+    into the channels-last layout OpenCV reads: 1.2x faster than subtract -> resize -> normalise on
+    a training batch (docs/performance.md), and equal to it within float rounding.
     """
     scale = std.reciprocal()
     offset = (background + mean[:, None, None]) * scale[:, None, None]  # (3, H, W)
