@@ -29,6 +29,7 @@ from .stages import (
     eval_scores,
     finish,
     parse_train_log,
+    quiet_emulator,
     run,
     score_stats,
     start,
@@ -275,9 +276,7 @@ def evaluate_stage(job: Job, ckpt: Path) -> dict[str, list[float]]:
         f"lerobot-eval --env.type=atari, {args.eval_episodes} episodes on seeds {seeds[0]}..{seeds[-1]}; "
         "the random agent and the expert on the same seeds meanwhile"
     )
-    import ale_py
-
-    ale_py.ALEInterface.setLoggerMode(ale_py.LoggerMode.Error)  # no emulator banner per baseline episode
+    quiet_emulator()
     with Stage("evaluate", what, job.logs / "eval.log", bar_progress) as stage:
         scores = _play_all(job, ckpt, eval_dir, seeds)
         stats = {
@@ -526,7 +525,11 @@ def report_stage(
         "command": command,
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} CPU cores, "
         f"Python {platform.python_version()}",
-        "recipe": {"name": args.scale, **asdict(job.recipe)},
+        "recipe": {
+            "name": args.scale,
+            **asdict(job.recipe),
+            "effective_batch_size": job.recipe.effective_batch_size,
+        },
         "data": data_facts(job, expert) if expert else agc_facts(job, split),
         "rounds": job.rounds,
         "checkpoint": str(ckpt.relative_to(out)),

@@ -135,7 +135,7 @@ def _batch_line(rec: dict[str, Any]) -> str:
         return f"Batch {rec['batch_size']} per step, one lerobot-train process."
     return (
         f"Batch {rec['batch_size']} per step on each of {n} lerobot-train processes (`accelerate launch`, "
-        f"data-parallel, one thread each): {rec['batch_size'] * n} samples per step."
+        f"data-parallel, one thread each): {rec['effective_batch_size']} samples per step."
     )
 
 

@@ -216,10 +216,11 @@ def score_stats(scores: list[float]) -> dict[str, float]:
     }
 
 
-def _quiet_emulator() -> None:
+def quiet_emulator() -> None:
+    """No emulator banner per baseline episode (ALE prints one for every env it makes)."""
     import ale_py
 
-    ale_py.ALEInterface.setLoggerMode(ale_py.LoggerMode.Error)  # no emulator banner per episode
+    ale_py.ALEInterface.setLoggerMode(ale_py.LoggerMode.Error)
 
 
 def _play_one(agent: str, seed: int, env_kwargs: dict) -> float:
@@ -237,7 +238,7 @@ def baseline_scores(
     if workers <= 1:
         return [_play_one(agent, s, env_kwargs) for s in tqdm(seeds, **bar)]
     context = multiprocessing.get_context("spawn")  # the caller may hold threads; fork would copy them
-    with ProcessPoolExecutor(workers, mp_context=context, initializer=_quiet_emulator) as pool:
+    with ProcessPoolExecutor(workers, mp_context=context, initializer=quiet_emulator) as pool:
         scores = pool.map(_play_one, [agent] * len(seeds), seeds, [env_kwargs] * len(seeds))
         return list(tqdm(scores, **bar))
 
