@@ -98,10 +98,15 @@ class SwinPlusConfig(PreTrainedConfig):
             come from lerobot's delta indices, in the game from a queue kept by `select_action`
             (cleared by `reset`), as lerobot's diffusion policy does. Motion (which way the player
             and the ghosts go) is invisible in one frame; the `dt` backbone has its own `dt_context`.
+        action_lead: train each frame on the expert's press this many decisions later (lerobot's
+            action delta index; 0 = the press made on that frame). A turn pressed early is held
+            against the wall and taken at the first opening, while a turn pressed late misses the
+            junction; see docs/quality.md. The game is unchanged: the policy presses on each frame.
         action_names: the action set in class-index order (filled from the dataset).
     """
 
     n_obs_steps: int = 1
+    action_lead: int = 0
 
     normalization_mapping: dict[str, NormalizationMode] = field(
         default_factory=lambda: {
@@ -233,6 +238,12 @@ class SwinPlusConfig(PreTrainedConfig):
             raise ValueError(f"`background_frames` must be >= 1, got {self.background_frames}")
         if self.n_obs_steps < 1:
             raise ValueError(f"`n_obs_steps` must be >= 1, got {self.n_obs_steps}")
+        if self.action_lead < 0:
+            raise ValueError(f"`action_lead` must be >= 0, got {self.action_lead}")
+        if self.backbone == "dt" and self.action_lead:
+            raise ValueError(
+                f"`action_lead`={self.action_lead} with backbone `dt`: its context holds the past actions"
+            )
         if self.backbone == "dt" and self.n_obs_steps != 1:
             raise ValueError(
                 f"`n_obs_steps`={self.n_obs_steps} with backbone `dt`: the Decision Transformer reads "
@@ -341,7 +352,9 @@ class SwinPlusConfig(PreTrainedConfig):
 
     @property
     def action_delta_indices(self) -> list[int] | None:
-        return self.context_indices if self.backbone == "dt" else None
+        if self.backbone == "dt":
+            return self.context_indices
+        return [self.action_lead] if self.action_lead else None
 
     @property
     def reward_delta_indices(self) -> list[int] | None:

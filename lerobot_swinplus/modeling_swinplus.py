@@ -295,6 +295,9 @@ class SwinPlusPolicy(PreTrainedPolicy):
             self.target_return.copy_(torch.maximum(self.target_return, inputs[1][:, -1].detach().max()))
         per_head = torch.stack([F.cross_entropy(lg, target, reduction="none") for lg in logits])  # (heads, B)
         per_sample = (self.head_weights[:, None] * per_head).sum(0)  # (B,)
+        if self.config.action_lead and (pad := batch.get(f"{ACTION}_is_pad")) is not None:
+            # Within `action_lead` of an episode's end lerobot repeats the last press: no label.
+            per_sample = per_sample * ~pad.reshape(-1)
         info: dict[str, float] = {}
         with torch.no_grad():
             for k, lg in enumerate(logits):

@@ -97,8 +97,11 @@ SCALES = {
         "the best recipe measured for a 25-minute budget on 2 CPU cores (docs/quality.md)",
         episodes=32,
         epochs=1.0,
-        steps=2300,  # ~0.7 epoch of the ~56,000 frames; 10 min at ~4 steps/s
+        # ~0.7 epoch of the ~56,000 frames; 10 min at ~4 steps/s. At lr 1e-3, 3,000 steps scored no
+        # more (seeds 1 / 2: 1,580 / 1,809 against 1,648 / 2,019; docs/quality.md rows 19, 19a).
+        steps=2300,
         policy_args=PLAYING_POLICY + DEFAULT_LR,
+        # Noise 0.25 scored less over four training seeds (mean 1,490 against 1,747; rows 21-21c).
         noise=0.1,
         # At lr 3e-4 (not re-measured at 1e-3): a DAgger round (8 episodes, 900 steps, ~6 min) measured
         # 2,195 after the round-0 checkpoint's 2,344. On weaker training seeds the round (1,308 ->

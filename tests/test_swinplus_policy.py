@@ -31,6 +31,8 @@ from lerobot_swinplus.processor_swinplus import SwinPlusPreprocessorStep
         ({"token_norm": "none", "backbone": "vit"}, "token_norm"),
         ({"scheduler": "step"}, "scheduler"),
         ({"action_selection": "greedy"}, "action_selection"),
+        ({"action_lead": -1}, "action_lead"),
+        ({"action_lead": 1, "backbone": "dt"}, "action_lead"),
     ],
 )
 def test_invalid_config_raises(kwargs: dict, field: str) -> None:
@@ -228,6 +230,36 @@ def test_save_load_round_trip(mspacman_dataset: Path, tmp_path: Path) -> None:
     for name, p in policy.state_dict().items():
         assert torch.equal(p, reloaded.state_dict()[name]), name
     assert reloaded.config.action_names == ACTIONS
+
+
+def test_action_lead_trains_on_the_next_press_and_drops_episode_ends(mspacman_dataset: Path) -> None:
+    """With `action_lead=1`, lerobot's delta timestamps give each frame the press of the next frame of
+    its episode; the last frame of an episode, which has none, gets zero loss."""
+    from lerobot.datasets import LeRobotDataset
+    from lerobot.datasets.factory import resolve_delta_timestamps
+
+    meta = LeRobotDatasetMetadata("local/mspacman", root=mspacman_dataset)
+    cfg = SwinPlusConfig(device="cpu", action_lead=1)
+    policy = make_policy(cfg, ds_meta=meta).eval()
+    assert cfg.action_delta_indices == [1]
+    plain = LeRobotDataset("local/mspacman", root=mspacman_dataset)
+    led = LeRobotDataset(
+        "local/mspacman", root=mspacman_dataset, delta_timestamps=resolve_delta_timestamps(cfg, meta)
+    )
+    ends = set(meta.episodes["dataset_to_index"])
+    presses = [plain[i]["action"].item() for i in range(len(plain))]
+    assert any(a != b for a, b in zip(presses, presses[1:], strict=False))  # random presses change
+    for i in range(len(plain)):
+        item = led[i]
+        last = i + 1 in ends
+        assert bool(item["action_is_pad"].item()) == last, i
+        if not last:
+            assert item["action"].item() == presses[i + 1], i
+    pre, _ = make_pre_post_processors(cfg, dataset_stats=meta.stats)
+    last = max(ends) - 1
+    batch = pre(torch.utils.data.default_collate([led[last - 1], led[last]]))
+    per_sample, _ = policy.forward(batch, reduction="none")
+    assert per_sample[0] > 0 and per_sample[1] == 0
 
 
 def test_cpu_resize_matches_torch_interpolate() -> None:
