@@ -101,7 +101,9 @@ SCALES = {
         # more (seeds 1 / 2: 1,580 / 1,809 against 1,648 / 2,019; docs/quality.md rows 19, 19a).
         steps=2300,
         policy_args=PLAYING_POLICY + DEFAULT_LR,
-        # Noise 0.25 scored less over four training seeds (mean 1,490 against 1,747; rows 21-21c).
+        # Noise 0.25 scored less over four training seeds (mean 1,490 against 1,747; rows 21-21c); noise 0
+        # scored more on seeds 1 / 3 (1,945 / 1,953 against 1,648 / 1,363) and less in the job's own
+        # seed 1000 (1,535 against 1,837; rows 22-23): not enough draws to change the default.
         noise=0.1,
         # At lr 3e-4 (not re-measured at 1e-3): a DAgger round (8 episodes, 900 steps, ~6 min) measured
         # 2,195 after the round-0 checkpoint's 2,344. On weaker training seeds the round (1,308 ->
