@@ -101,7 +101,7 @@ class SwinPlusConfig(PreTrainedConfig):
         action_lead: train each frame on the expert's press this many decisions later (lerobot's
             action delta index; 0 = the press made on that frame). A turn pressed early is held
             against the wall and taken at the first opening, while a turn pressed late misses the
-            junction; see docs/quality.md. The game is unchanged: the policy presses on each frame.
+            junction; yet K = 1 scored less (docs/quality.md rows 20, 20a). The game is unchanged.
         action_names: the action set in class-index order (filled from the dataset).
     """
 
