@@ -76,9 +76,9 @@ PLAYING_POLICY = (
 
 # The default job's learning rate, on top of PLAYING_POLICY. Over the same 2,300 steps, training seeds
 # 1000 / 1 / 2 scored 2,344 / 1,308 / 1,140 at Table 3's 3e-4, 2,443 / 2,184 / 1,249 at 6e-4 and
-# 1,959 / 1,648 / 2,019 at 1e-3 (seed 3: 1,363); the job itself at 1e-3 scored 1,837 (and 1,461 in
-# a run with code since reverted): mean 1,715 over six runs against 1,597 (docs/quality.md rows
-# 16-18). Measured at this budget only: the long scale and swinplus-table4 keep 3e-4, as measured.
+# 1,959 / 1,648 / 2,019 at 1e-3 (seeds 3 / 4 / 5: 1,363 / 1,681 / 1,583); the job itself at 1e-3
+# scored 1,837 (and 1,461 in a run with code since reverted): mean 1,694 over eight runs against
+# 1,597 over three (docs/quality.md rows 16-18, 26, 26b). Measured at this budget only: the long scale and swinplus-table4 keep 3e-4, as measured.
 DEFAULT_LR = ("--policy.optimizer_lr=0.001",)
 
 
@@ -101,9 +101,9 @@ SCALES = {
         # more (seeds 1 / 2: 1,580 / 1,809 against 1,648 / 2,019; docs/quality.md rows 19, 19a).
         steps=2300,
         policy_args=PLAYING_POLICY + DEFAULT_LR,
-        # Noise 0.25 scored less over four training seeds (mean 1,490 against 1,747; rows 21-21c); noise 0
-        # scored more on seeds 1 / 3 (1,945 / 1,953 against 1,648 / 1,363) and less in the job's own
-        # seed 1000 (1,535 against 1,837; rows 22-23): not enough draws to change the default.
+        # Noise 0.25 scored less over four training seeds (mean 1,490 against 1,747; rows 21-21c). Noise 0
+        # scored more on four of six seeds (mean 1,959 against 1,709, paired t 1.4) and less in the job's
+        # own draw (1,535 against 1,837; rows 22-26c): not established, so the default stays.
         noise=0.1,
         # At lr 3e-4 (not re-measured at 1e-3): a DAgger round (8 episodes, 900 steps, ~6 min) measured
         # 2,195 after the round-0 checkpoint's 2,344. On weaker training seeds the round (1,308 ->
