@@ -107,17 +107,21 @@ class WindowAttention(nn.Module):
         `load_state_dict` and optimiser steps, a new storage after `.to(device)`), so a changed
         table is never served stale.
         """
+        if torch.compiler.is_compiling():
+            # A compiled graph fuses the lookup into its kernels; it cannot key a cache on storage.
+            return self._biased_mask(mask, nw)
+        if torch.is_grad_enabled():
+            self._bias_cache = None  # training moves the table every step
+            return self._biased_mask(mask, nw)
         table = self.relative_position_bias_table
         key = (table.data_ptr(), table._version, None if mask is None else mask.data_ptr(), nw)
-        if not torch.is_grad_enabled() and self._bias_cache is not None and self._bias_cache[0] == key:
-            return self._bias_cache[1]
+        if self._bias_cache is None or self._bias_cache[0] != key:
+            self._bias_cache = (key, self._biased_mask(mask, nw))
+        return self._bias_cache[1]
+
+    def _biased_mask(self, mask: Tensor | None, nw: int) -> Tensor:
         bias = self.relative_position_bias()[None]  # (1, heads, N, N)
-        bias = bias + mask[:, None] if mask is not None else bias.expand(nw, -1, -1, -1)
-        if not torch.is_grad_enabled():
-            self._bias_cache = (key, bias)
-        else:
-            self._bias_cache = None
-        return bias
+        return bias + mask[:, None] if mask is not None else bias.expand(nw, -1, -1, -1)
 
     def forward(self, x: Tensor, mask: Tensor | None) -> Tensor:
         b, nw, n, c = x.shape

@@ -22,6 +22,8 @@ SCHEDULERS = ("constant", "cosine")
 # How `select_action` turns the chosen head's logits into a press: the most likely class, or a draw
 # from their softmax (torch's generator, which lerobot-eval seeds with --seed).
 ACTION_SELECTIONS = ("argmax", "sample")
+# torch.compile's modes ("max-autotune" needs frozen weights for its CPU GEMM templates: not for training).
+COMPILE_MODES = ("default", "reduce-overhead", "max-autotune", "max-autotune-no-cudagraphs")
 # lerobot's cosine schedule shrinks warm-up and decay together when a run is shorter than its decay
 # steps: a decay far longer than any run makes both proportional to the run (2 % warm-up).
 _COSINE_DECAY_STEPS = 1_000_000
@@ -103,6 +105,11 @@ class SwinPlusConfig(PreTrainedConfig):
             against the wall and taken at the first opening, while a turn pressed late misses the
             junction; yet K = 1 scored less (docs/quality.md rows 20, 20a). The game is unchanged.
         action_names: the action set in class-index order (filled from the dataset).
+        compile_model: `torch.compile` the training step's forward and loss as one graph (the first
+            step waits for the compiler, about 80 s on 2 cores; docs/performance.md).
+        compile_inference: `torch.compile` the forward of `select_action` (pays at batch 1, not at
+            lerobot-eval's batch 30 on 2 cores; docs/performance.md).
+        compile_mode: torch.compile's `mode` for both.
     """
 
     n_obs_steps: int = 1
@@ -152,6 +159,12 @@ class SwinPlusConfig(PreTrainedConfig):
 
     # Filled from the dataset's `action` feature.
     action_names: list[str] = field(default_factory=list)
+
+    # Speed (the same model, computed faster): see the docstring. Mixed precision is lerobot's own
+    # `--policy.use_amp` (bf16 on the CPU).
+    compile_model: bool = False
+    compile_inference: bool = False
+    compile_mode: str = "default"
 
     # Optimiser (Table 3: AdamW, lr 3e-4).
     optimizer_lr: float = 3e-4
@@ -234,6 +247,8 @@ class SwinPlusConfig(PreTrainedConfig):
             )
         if self.scheduler not in SCHEDULERS:
             raise ValueError(f"`scheduler` must be one of {SCHEDULERS}, got {self.scheduler!r}")
+        if self.compile_mode not in COMPILE_MODES:
+            raise ValueError(f"`compile_mode` must be one of {COMPILE_MODES}, got {self.compile_mode!r}")
         if self.background_frames < 1:
             raise ValueError(f"`background_frames` must be >= 1, got {self.background_frames}")
         if self.n_obs_steps < 1:

@@ -13,6 +13,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
 
@@ -59,6 +60,71 @@ def train_progress(text: str) -> str | None:
         _, loss, acc = rows[-1]
         return f"{bar or 'Training'}, loss {float(loss):.3f}, acc {float(acc):.3f}"
     return bar
+
+
+@dataclass(frozen=True)
+class Games:
+    """Games whose env logs each one as it ends (`envs.episode_log`: `directory/seed_<seed>.npz`).
+
+    Attributes:
+        name: who plays (`policy`).
+        directory: where the env writes a finished game's log.
+        total: the games to play.
+        side_by_side: games played at once (lerobot-eval's batch size): a batch ends when its longest
+            game does, so the pace is that of finished batches.
+        paced_from_first: the games do not start with the stage (the expert plays after the random
+            agent), so their pace is read between the first and the last finished game instead.
+    """
+
+    name: str
+    directory: Path
+    total: int
+    side_by_side: int = 1
+    paced_from_first: bool = False
+
+
+def games_progress(*groups: Games, now: Callable[[], float] = time.time) -> Callable[[str], str | None]:
+    """A `Stage` progress function that counts finished games instead of reading a bar from the log:
+    `policy games 12/30, eta 1:05; expert games 3/30, eta 6:10`. The eta is elapsed x remaining /
+    finished (in batches of `side_by_side`), from the stage's start (this call); "unknown" until a
+    batch has finished, since a game's length cannot be told before it ends. (lerobot-eval's own
+    bar counts steps against the 27,000-step bound of one game, not the games.) A group with nothing
+    to play is left out."""
+    t0 = now()
+
+    def progress(text: str) -> str | None:
+        shown_groups = [g for g in groups if g.total > 0]
+        bar = _BAR.findall(text)
+        parts = [_games_line(g, now() - t0, now(), bar[-1][1] if bar else None) for g in shown_groups]
+        return "; ".join(parts) or None
+
+    return progress
+
+
+def _games_line(g: Games, elapsed: float, t: float, step: str | None) -> str:
+    files = list(g.directory.glob("seed_*.npz")) if g.directory.is_dir() else []
+    done = min(len(files), g.total)
+    line = f"{g.name} games {done}/{g.total}"
+    if done >= g.total:
+        return line
+    batch = max(1, min(g.side_by_side, g.total))
+    if batch > 1:
+        line += f" ({batch} at once" + (f", step {step})" if step is not None else ")")
+    if g.paced_from_first:
+        if done < 2:
+            return f"{line}, eta unknown until two games have ended"
+        times = sorted(f.stat().st_mtime for f in files)
+        pace = (times[-1] - times[0]) / (done - 1)
+        return f"{line}, eta {clock(max(0.0, pace * (g.total - done) - (t - times[-1])))}"
+    finished = done // batch
+    if finished == 0:
+        if batch == 1:
+            return f"{line}, eta unknown until a game has ended"
+        if batch >= g.total:
+            return f"{line}, eta unknown: all played at once"
+        return f"{line}, eta unknown until the first {batch} have ended"
+    remaining = -(-g.total // batch) - finished
+    return f"{line}, eta {clock(elapsed * remaining / finished)}"
 
 
 class Stage:

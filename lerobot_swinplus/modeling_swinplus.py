@@ -163,6 +163,19 @@ class SwinPlusPolicy(PreTrainedPolicy):
             self.register_buffer("target_return", torch.zeros(()))
         self._context: list[tuple[Tensor, Tensor]] = []  # dt at inference: (frame, action) per past step
         self._frames: list[Tensor] = []  # n_obs_steps > 1 at inference: the last frames, oldest first
+        # `compile_model`: the training step's tensor work and the inference forward, each one graph
+        # (torch.compile is lazy: nothing is compiled until the first call).
+        # `compile_model` / `compile_inference`: the training step's tensor work / the inference forward
+        # as one graph each (torch.compile is lazy: nothing compiles before the first call). Bound
+        # methods, not modules: a compiled module assigned here would join the state dict.
+        self._head_terms = self.head_terms
+        if config.compile_model:
+            self._head_terms = torch.compile(self.head_terms, mode=config.compile_mode, dynamic=False)
+        self._logits = self.model.forward
+        if config.compile_inference:
+            self._logits = torch.compile(self.model.forward, mode=config.compile_mode)
+        # The last inference input and its logits, per game of the batch (see `image_logits`).
+        self._memo: tuple[Tensor, Tensor] | None = None
 
     def generate_model_card(
         self,
@@ -188,6 +201,7 @@ class SwinPlusPolicy(PreTrainedPolicy):
         """Start of an episode: forget the `dt` context and the queue of past frames."""
         self._context = []
         self._frames = []
+        self._memo = None
 
     def stacked_frames(self, frame: Tensor) -> Tensor:
         """`(B, n_obs_steps, 3, H, W)`: the queued past frames and the current `(B, 3, H, W)`.
@@ -284,27 +298,38 @@ class SwinPlusPolicy(PreTrainedPolicy):
             return action.reshape(action.shape[0], -1)[:, -1].long()
         return action.reshape(-1).long()
 
+    def head_terms(self, inputs: tuple[Tensor, ...], target: Tensor) -> tuple[Tensor, Tensor]:
+        """The step's tensor work: per-head cross-entropies `(heads, B)` and the logged statistics
+        `(2 * heads + 1,)` (each head's mean loss, each head's accuracy, the selected head's accuracy).
+
+        No `.item()` in here: this is the region `compile_model` compiles as one graph, and a host
+        read would break it. `forward` turns the statistics into floats with one read.
+        """
+        logits = [lg.float() for lg in self.model(*inputs)]  # bf16 under autocast; the loss in fp32
+        per_head = torch.stack([F.cross_entropy(lg, target, reduction="none") for lg in logits])
+        hits = torch.stack([lg.detach().argmax(-1) == target for lg in logits]).float().mean(1)
+        chosen = combine_heads([lg.detach() for lg in logits], self.config.inference_head)
+        acc = (chosen.argmax(-1) == target).float().mean()
+        return per_head, torch.cat([per_head.detach().mean(1), hits, acc[None]])
+
     def forward(self, batch: dict[str, Tensor], reduction: str = "mean") -> tuple[Tensor, dict[str, float]]:
         inputs = self.model_inputs(batch)
-        logits = self.model(*inputs)
         target = self.targets(batch)
-        if target.numel() != logits[0].shape[0]:
+        if target.numel() != inputs[0].shape[0]:
             raise ValueError(f"expected one action per sample, got action shape {tuple(batch[ACTION].shape)}")
         if self.config.backbone == "dt" and self.training:
             # inputs[1] holds the returns-to-go (B, K); the current step's is the last.
             self.target_return.copy_(torch.maximum(self.target_return, inputs[1][:, -1].detach().max()))
-        per_head = torch.stack([F.cross_entropy(lg, target, reduction="none") for lg in logits])  # (heads, B)
+        per_head, stats = self._head_terms(inputs, target)
         per_sample = (self.head_weights[:, None] * per_head).sum(0)  # (B,)
         if self.config.action_lead and (pad := batch.get(f"{ACTION}_is_pad")) is not None:
             # Within `action_lead` of an episode's end lerobot repeats the last press: no label.
             per_sample = per_sample * ~pad.reshape(-1)
-        info: dict[str, float] = {}
-        with torch.no_grad():
-            for k, lg in enumerate(logits):
-                info[f"loss_h{k}"] = per_head[k].mean().item()
-                info[f"acc_h{k}"] = (lg.argmax(-1) == target).float().mean().item()
-            chosen = combine_heads(logits, self.config.inference_head)
-            info["acc"] = (chosen.argmax(-1) == target).float().mean().item()
+        n = len(per_head)
+        values = stats.tolist()
+        info: dict[str, float] = {f"loss_h{k}": values[k] for k in range(n)}
+        info.update({f"acc_h{k}": values[n + k] for k in range(n)})
+        info["acc"] = values[2 * n]
         if reduction == "none":
             return per_sample, info
         loss = per_sample.mean()
@@ -327,12 +352,30 @@ class SwinPlusPolicy(PreTrainedPolicy):
         frame = batch[self.config.image_key]
         self.check_frame(frame)
         if self.config.backbone == "dt":
-            logits = self.model(*self.dt_inference_inputs(frame))
-        elif self.config.n_obs_steps > 1:
-            logits = self.model(self.image_input(self.stacked_frames(frame)))
+            return combine_heads(self._logits(*self.dt_inference_inputs(frame)), self.config.inference_head)
+        if self.config.n_obs_steps > 1:
+            return self.image_logits(self.image_input(self.stacked_frames(frame)))
+        return self.image_logits(self.image_input(frame))
+
+    def image_logits(self, x: Tensor) -> Tensor:
+        """`(B, K)` logits of `config.inference_head` for the image backbones' input `(B, T * 3, H, W)`.
+
+        A game whose input equals its previous step's gets that step's logits back without running
+        the model: in evaluation the network is a fixed function, and lerobot-eval keeps stepping
+        every game of a batch until the longest ends, feeding a finished one its last observation
+        (`FreezeAfterEpisodeEnd`); frozen boards repeat frames too. Only the other games are run, as
+        a smaller batch. In training mode (dropout) everything is run.
+        """
+        memo = self._memo
+        if self.training or memo is None or memo[0].shape != x.shape:
+            logits = combine_heads(self._logits(x), self.config.inference_head)
         else:
-            logits = self.model(self.image_input(frame))
-        return combine_heads(logits, self.config.inference_head)
+            fresh = (x != memo[0]).flatten(1).any(1)  # (B,) games whose input changed
+            logits = memo[1].clone()
+            if bool(fresh.any()):
+                logits[fresh] = combine_heads(self._logits(x[fresh]), self.config.inference_head)
+        self._memo = None if self.training else (x, logits)
+        return logits
 
     @torch.no_grad()
     def select_action(self, batch: dict[str, Tensor], **kwargs: Any) -> Tensor:

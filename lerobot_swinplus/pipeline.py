@@ -19,7 +19,8 @@ when it starts and ends, with a live progress line read from its log meanwhile:
    continues from the latest checkpoint (`lerobot-train --policy.path`);
 5. held-out accuracy of every head on the held-out episode (`python -m lerobot_swinplus.validation`);
 6. play: `lerobot-eval --env.type=atari` on seeds 1000.. and, on the other core meanwhile, the random
-   agent and the expert on the same seeds; every env logs its episodes (`--env.episode_log_dir`);
+   agent and the expert on the same seeds, unless the baseline cache holds their games (`baseline_cache`:
+   then lerobot-eval gets every core); every env logs the episodes it plays (`--env.episode_log_dir`);
 7. report: `<output>/report.md` (+ `report.json`, `curves.png`, `scores.png`, filmstrips of the best
    and worst episode, `actions.png`, links to lerobot-eval's videos).
 
@@ -52,7 +53,7 @@ from .pipeline_stages import (
     score_table,
     watch_stage,
 )
-from .recipes import SCALES, Recipe, merge_policy_args
+from .recipes import SCALES, Recipe, fast_training_args, merge_policy_args
 from .stages import stop_all
 
 
@@ -137,7 +138,10 @@ def recipe_from(args: argparse.Namespace) -> Recipe:
     recipe = replace(recipe, **{k: v for k, v in overrides.items() if v is not None})
     if args.epochs is not None and args.steps is None:
         recipe = replace(recipe, steps=None)  # an explicit --epochs beats the scale's fixed steps
-    return replace(recipe, policy_args=merge_policy_args(recipe.policy_args, args.policy_args))
+    # The fast training path for this machine (compiled step; bf16 where the CPU has it), under the
+    # recipe's flags and the user's, which can switch either off (`--policy.compile_model=false`).
+    fast = fast_training_args() if recipe.fast_training else ()
+    return replace(recipe, policy_args=merge_policy_args(fast + recipe.policy_args, args.policy_args))
 
 
 # The smallest value each numeric flag takes (None: the flag was not given).

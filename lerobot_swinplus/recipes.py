@@ -6,6 +6,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import torch
+
 
 @dataclass(frozen=True)
 class Recipe:
@@ -32,6 +34,9 @@ class Recipe:
     noop_max: int | None = None  # agc-record's longest no-op start (None: its default)
     keep_frozen: bool = False  # label frozen boards with the held press instead of NOOP (an ablation)
     steps: int | None = None  # round-0 training steps; fixes the budget whatever the frames recorded
+    # `fast_training_args()`: the compiled training step (and bf16 where the CPU has it). The same
+    # model and updates within float rounding; the compilation costs about 80 s per lerobot-train run.
+    fast_training: bool = True
 
     @property
     def effective_batch_size(self) -> int:
@@ -81,6 +86,25 @@ PLAYING_POLICY = (
 # 1,597 over three (docs/quality.md rows 16-18, 26, 26b). Measured at this budget only: the long
 # scale and swinplus-table4 keep 3e-4, as measured.
 DEFAULT_LR = ("--policy.optimizer_lr=0.001",)
+
+
+def has_fast_bf16(device: str) -> bool:
+    """Whether bf16 matmuls run faster than fp32 on `device`: CUDA with bf16, or a CPU with AMX or
+    AVX-512 BF16. Without such hardware, bf16 autocast is emulated and was measured 10x slower than
+    fp32 on a 2-core AVX2 machine (docs/performance.md)."""
+    if device.startswith("cuda"):
+        return torch.cuda.is_available() and torch.cuda.is_bf16_supported()
+    cpu = torch.cpu
+    return any(
+        getattr(cpu, probe, lambda: False)()
+        for probe in ("_is_amx_tile_supported", "_is_avx512_bf16_supported")
+    )
+
+
+def fast_training_args(device: str = "cpu") -> tuple[str, ...]:
+    """The policy flags of the main job's fast training path (docs/performance.md): the compiled
+    training step, and lerobot's bf16 autocast (`--policy.use_amp`) where the hardware has bf16."""
+    return ("--policy.compile_model=true", *(("--policy.use_amp=true",) if has_fast_bf16(device) else ()))
 
 
 def playing_policy_args(backbone: str) -> tuple[str, ...]:
@@ -148,6 +172,7 @@ SCALES = {
         dagger_episodes=1,
         dagger_steps=3,
         workers=1,
+        fast_training=False,  # a few steps: compiling would cost more than it saves
     ),
 }
 

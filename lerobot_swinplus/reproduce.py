@@ -10,8 +10,9 @@ or the paper's Table 3 configuration (`--policy-recipe paper`: one frame, LayerN
 It measures the held-out accuracy of the selected head(s) (`python -m lerobot_swinplus.validation`),
 plays `lerobot-eval --env.type=atari` on the same game seeds, and writes a model card with those
 figures into the checkpoint (a hub-format folder).
-A random agent (and the expert, unless a main-job report on the same seeds is given) is played
-on the same game seeds as the reference rows. `--jobs` runs (backbone, seed) pairs side by side,
+A random agent (and the expert, unless a main-job report on the same seeds is given) gives the
+reference rows on the same game seeds: served from the baseline cache where it holds those games
+(`baseline_cache`: the same scores, keyed on everything they depend on), else played. `--jobs` runs (backbone, seed) pairs side by side,
 one CPU thread each. Each finished cell is kept as `<backbone>/seed<S>/cell.json`: `--resume`
 continues an interrupted run from the cells it completed (a 12-cell table takes hours here).
 

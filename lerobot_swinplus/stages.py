@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from .expert import play_expert_episode, play_random_episode
+from . import baseline_cache
 
 logger = logging.getLogger("swinplus")
 
@@ -223,24 +223,39 @@ def quiet_emulator() -> None:
     ale_py.ALEInterface.setLoggerMode(ale_py.LoggerMode.Error)
 
 
-def _play_one(agent: str, seed: int, env_kwargs: dict) -> float:
-    play = play_expert_episode if agent == "expert" else play_random_episode
-    return float(play(seed=seed, **env_kwargs)["score"])
-
-
 def baseline_scores(
-    agent: str, seeds: list[int], env_kwargs: dict, progress: bool = True, workers: int = 1
+    agent: str,
+    seeds: list[int],
+    env_kwargs: dict,
+    progress: bool = True,
+    workers: int = 1,
+    cache: bool = True,
 ) -> list[float]:
-    """Play `agent` ("random" or "expert") once per seed with the evaluation protocol; scores in
-    seed order. `workers` > 1 plays the episodes in that many processes (each episode is seeded on
-    its own, so the scores do not depend on `workers`)."""
-    bar = dict(total=len(seeds), desc=f"{agent} agent", unit="episode", disable=not progress)
-    if workers <= 1:
-        return [_play_one(agent, s, env_kwargs) for s in tqdm(seeds, **bar)]
-    context = multiprocessing.get_context("spawn")  # the caller may hold threads; fork would copy them
-    with ProcessPoolExecutor(workers, mp_context=context, initializer=quiet_emulator) as pool:
-        scores = pool.map(_play_one, [agent] * len(seeds), seeds, [env_kwargs] * len(seeds))
-        return list(tqdm(scores, **bar))
+    """`agent`'s ("random" or "expert") score on each seed with the evaluation protocol, in seed order.
+
+    A game whose key (agent, seed, settings, code, libraries: `baseline_cache`) the shipped table or
+    the user cache holds is served from there, not played (its score is the same, see
+    `baseline_cache`); the others are played, `workers` > 1 in that many processes (each game is
+    seeded on its own, so the scores do not depend on `workers`), and stored. `cache=False` plays
+    every game and stores nothing. Only a played game writes an episode log (`episode_log_dir`)."""
+    known = {s: baseline_cache.lookup(agent, s, env_kwargs) for s in seeds} if cache else {}
+    to_play = list(dict.fromkeys(s for s in seeds if known.get(s) is None))
+    if cache and len(to_play) < len(seeds):
+        served = len(seeds) - len(to_play)
+        logger.info("%s agent: %d of %d games served from the baseline cache", agent, served, len(seeds))
+    bar = dict(total=len(to_play), desc=f"{agent} agent", unit="episode", disable=not progress)
+    if workers <= 1 or len(to_play) <= 1:
+        played = [baseline_cache.play(agent, s, env_kwargs) for s in tqdm(to_play, **bar)]
+    else:
+        context = multiprocessing.get_context("spawn")  # the caller may hold threads; fork would copy them
+        with ProcessPoolExecutor(workers, mp_context=context, initializer=quiet_emulator) as pool:
+            n = len(to_play)
+            played = list(tqdm(pool.map(baseline_cache.play, [agent] * n, to_play, [env_kwargs] * n), **bar))
+    for entry in played:
+        if cache:
+            baseline_cache.store(entry)
+        known[entry["seed"]] = entry
+    return [float(known[s]["score"]) for s in seeds]
 
 
 def dataset_size(root: Path) -> dict:

@@ -218,7 +218,10 @@ def test_baselines_in_two_processes_equal_one_in_seed_order() -> None:
 
     seeds = [1000, 1001, 1002]
     kwargs = {"max_episode_steps": 300}
-    serial = baseline_scores("random", seeds, kwargs, progress=False)
+    # cache=False: every call plays its games (a cached score would make the comparison empty).
+    serial = baseline_scores("random", seeds, kwargs, progress=False, cache=False)
     assert len(set(serial)) > 1  # the seeds' games differ, so the order below is checked
-    assert baseline_scores("random", seeds, kwargs, progress=False, workers=2) == serial
-    assert baseline_scores("random", seeds[::-1], kwargs, progress=False, workers=2) == serial[::-1]
+    assert baseline_scores("random", seeds, kwargs, progress=False, workers=2, cache=False) == serial
+    assert (
+        baseline_scores("random", seeds[::-1], kwargs, progress=False, workers=2, cache=False) == serial[::-1]
+    )

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import io
+import os
 import threading
 from pathlib import Path
 
 import pytest
 
 from lerobot_swinplus import console
-from lerobot_swinplus.console import Stage, bar_progress, clock, train_progress
+from lerobot_swinplus.console import Games, Stage, bar_progress, clock, games_progress, train_progress
 
 TRAIN_LOG = (
     "Training:  40%|####      | 920/2300 [03:50<05:45,  4.00step/s]"
@@ -63,3 +64,62 @@ def test_paths_are_shown_relative_to_the_working_directory(
     with Stage("record", "agc-record", tmp_path / "runs" / "x" / "record.log", stream=out):
         pass
     assert out.getvalue().splitlines()[0].endswith("> record: agc-record (log: runs/x/record.log)")
+
+
+def test_games_progress_counts_finished_games_and_their_pace(tmp_path: Path, monkeypatch) -> None:
+    """The evaluate stage's live line counts the games logged so far (not lerobot-eval's steps against
+    its 27,000-step bound), with an eta from the finished games' pace, and says when there is none."""
+    t = [100.0]
+    policy, expert = tmp_path / "policy", tmp_path / "expert"
+
+    def finish(directory: Path, seeds: range, mtime: float | None = None) -> None:
+        directory.mkdir(exist_ok=True)
+        for s in seeds:
+            (directory / f"seed_{s}.npz").write_bytes(b"")
+            if mtime is not None:
+                os.utime(directory / f"seed_{s}.npz", (mtime + s, mtime + s))
+        (directory / ".seed_99.123.tmp.npz").write_bytes(b"")  # a log being written is no game yet
+
+    one_by_one = games_progress(Games("policy", policy, 30), now=lambda: t[0])
+    assert one_by_one("") == "policy games 0/30, eta unknown until a game has ended"
+    finish(policy, range(12))
+    t[0] += 60  # 12 games in 60 s: 18 more take 90 s
+    assert one_by_one("") == "policy games 12/30, eta 1:30"
+    finish(policy, range(30))
+    assert one_by_one("") == "policy games 30/30"
+
+    rollout = "Running rollout with at most 27000 steps:   3%|3         | 812/27000 [01:02<33:22, 13.1it/s]"
+    t[0] = 0.0
+    at_once = games_progress(Games("policy", policy, 40, side_by_side=40), now=lambda: t[0])
+    assert at_once(rollout) == "policy games 30/40 (40 at once, step 812), eta unknown: all played at once"
+    batches = games_progress(Games("policy", policy, 60, side_by_side=20), now=lambda: t[0])
+    t[0] = 100.0  # 30 logged = one batch of 20 over in 100 s, two to go
+    assert batches(rollout) == "policy games 30/60 (20 at once, step 812), eta 3:20"
+    assert "eta unknown until the first 20 have ended" in games_progress(
+        Games("policy", tmp_path / "none", 60, side_by_side=20)
+    )("")
+
+    # Games played after others (the expert after the random agent) are paced between their own ends;
+    # a group with nothing to play (all served from the cache) is left out.
+    t[0] = 1000.0
+    line = games_progress(
+        Games("random", tmp_path / "random", 0),
+        Games("expert", expert, 5, paced_from_first=True),
+        now=lambda: t[0],
+    )
+    finish(expert, range(1))
+    assert line("") == "expert games 1/5, eta unknown until two games have ended"
+    for f in expert.glob("seed_*"):
+        f.unlink()
+    finish(expert, range(0, 30, 10), mtime=1000.0)  # ended at 1000, 1010, 1020: 10 s a game
+    t[0] = 1025.0  # two to go: 20 s, 5 of them already spent on the next one
+    assert line("") == "expert games 3/5, eta 0:15"
+
+    # In a Stage, the line is the live line.
+    monkeypatch.setattr(console, "HEARTBEAT_S", 0.0)
+    log = tmp_path / "eval.log"
+    log.write_text(rollout)
+    out = io.StringIO()
+    with Stage("evaluate", "lerobot-eval", log, games_progress(Games("policy", policy, 40)), stream=out):
+        threading.Event().wait(1.5)
+    assert any("evaluate: policy games 30/40, eta" in ln for ln in out.getvalue().splitlines()[1:-1])

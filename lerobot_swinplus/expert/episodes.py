@@ -165,18 +165,23 @@ def random_actor(seed: int) -> Actor:
     return lambda env, screen: Choice(int(rng.integers(env.action_space.n)), None, RANDOM)
 
 
-def _summarise(decisions: Iterator[Decision], seed: int) -> dict[str, Any]:
+def _summarise(decisions: Iterator[Decision], seed: int, n_actions: int) -> dict[str, Any]:
     start = time.perf_counter()
     score, length, terminated = 0.0, 0, False
+    # How often each class was pressed: the report's action distribution of a game whose score is
+    # reused from `baseline_cache` (and so has no episode log) comes from these counts.
+    counts = [0] * n_actions
     for d in decisions:
         score += d.reward
         length += 1
         terminated = d.terminated
+        counts[d.action] += 1
     return {
         "seed": seed,
         "score": score,
         "length": length,
         "terminated": terminated,
+        "action_counts": counts,
         "seconds": time.perf_counter() - start,
     }
 
@@ -189,7 +194,8 @@ def play_expert_episode(
     danger_radius: int = DEFAULT_DANGER_RADIUS,
     **env_kwargs: Any,
 ) -> dict[str, Any]:
-    """One expert episode: `{"seed", "score", "length", "terminated", "seconds"}`.
+    """One expert episode: `{"seed", "score", "length", "terminated", "action_counts", "seconds"}`
+    (`action_counts[k]`: the decisions that pressed class k).
 
     Args:
         seed: `reset(seed=seed)`, as lerobot-eval seeds its episodes (`--seed` + episode index).
@@ -206,7 +212,8 @@ def play_expert_episode(
         frameskip=env_kwargs.get("frameskip", 4),
     )
     try:
-        return _summarise(run_episode(env, expert_actor(planner, seed), seed, max_episode_steps), seed)
+        actor = expert_actor(planner, seed)
+        return _summarise(run_episode(env, actor, seed, max_episode_steps), seed, env.action_space.n)
     finally:
         env.close()
 
@@ -215,6 +222,7 @@ def play_random_episode(seed: int, max_episode_steps: int | None = None, **env_k
     """One uniformly random episode over the four actions (seeded by `seed`), same summary as the expert's."""
     env = make_env(**env_kwargs)
     try:
-        return _summarise(run_episode(env, random_actor(seed), seed, max_episode_steps), seed)
+        actor = random_actor(seed)
+        return _summarise(run_episode(env, actor, seed, max_episode_steps), seed, env.action_space.n)
     finally:
         env.close()

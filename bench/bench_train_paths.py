@@ -1,0 +1,128 @@
+"""The main job's `lerobot-train`, old path against new, whole runs side by side in one invocation.
+
+    HF_HUB_OFFLINE=1 .venv/bin/python bench/bench_train_paths.py --dataset.root runs/main/data/round0 \
+        [--steps 400] [--rounds 2] [--paths old,reads,new]
+
+Every run is the main job's own command (`stages.train_command`: its recipe's policy flags, batch,
+one loader worker, the training seed) on the same dataset for the same `--steps`; only the path
+differs:
+
+- `old`: the path before issue 22 (lerobot 0.6.1's delta-timestamp reads, eager PyTorch, fp32);
+- `reads`: the plugin's one-column delta-timestamp reads (`lerobot_swinplus.column_reads`) alone;
+- `new`: the main job's path now (`recipes.fast_training_args()`: column reads, the compiled
+  training step, bf16 autocast where the CPU has bf16 hardware);
+- `new_b64` (not in the default `--paths`): the new path at batch 64 for a quarter of the steps (the
+  same samples): what a larger batch would buy, a recipe change that the main job has not adopted.
+
+The paths run round-robin, `--rounds` times each, so drifting load hits them alike. samples/s is
+measured between the first and the last logged step (lerobot's own timestamps), which leaves out
+start-up and the compilation (paid in the first logged window, with a fresh compiler cache per run,
+as on a new machine); `data_s` and `updt_s` are lerobot's own per-step figures, averaged over the
+logged windows after the first; the wall time includes everything.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from bench_lerobot_train import parse_steps
+
+from lerobot_swinplus.column_reads import ENV_SWITCH
+from lerobot_swinplus.recipes import SCALES, fast_training_args, has_fast_bf16, merge_policy_args
+from lerobot_swinplus.stages import stage_env, train_command
+
+_FIGURE = re.compile(r"(updt_s|data_s):([0-9.]+)")
+
+
+def run_path(path: str, root: Path, steps: int, log_freq: int) -> dict:
+    recipe = SCALES["default"]
+    extra = fast_training_args() if path.startswith("new") else ()
+    batch = 64 if path == "new_b64" else recipe.batch_size
+    steps, log_freq = steps * recipe.batch_size // batch, max(1, log_freq * recipe.batch_size // batch)
+    env = stage_env()
+    env[ENV_SWITCH] = "0" if path == "old" else "1"
+    with tempfile.TemporaryDirectory() as tmp:
+        # A fresh compiler cache per run: every compiled run pays a cold compilation, as on a new machine.
+        env["TORCHINDUCTOR_CACHE_DIR"] = str(Path(tmp) / "inductor")
+        cmd = train_command(
+            root,
+            Path(tmp) / "run",
+            steps,
+            batch,
+            seed=1000,
+            log_freq=log_freq,
+            policy_args=merge_policy_args(recipe.policy_args, extra),
+        )
+        t0 = time.perf_counter()
+        proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
+        wall = time.perf_counter() - t0
+    log = proc.stdout + proc.stderr
+    if proc.returncode:
+        raise SystemExit(f"{path}: lerobot-train failed\n{log[-3000:]}")
+    marks = parse_steps(log)
+    (t_a, s_a), (t_b, s_b) = marks[0], marks[-1]
+    windows = [
+        dict(_FIGURE.findall(line)) for line in log.splitlines() if " step:" in line and "updt_s" in line
+    ]
+    later = windows[1:] or windows
+    return {
+        "sps": (s_b - s_a) * batch / (t_b - t_a).total_seconds(),
+        "updt_s": statistics.mean(float(w["updt_s"]) for w in later),
+        "data_s": statistics.mean(float(w["data_s"]) for w in later),
+        "first_window_s": (float(windows[0]["updt_s"]) + float(windows[0]["data_s"])) * log_freq,
+        "wall": wall,
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--dataset.root", dest="root", type=Path, default=Path("runs/main/data/round0"))
+    parser.add_argument("--steps", type=int, default=400)
+    parser.add_argument("--rounds", type=int, default=2)
+    parser.add_argument("--paths", default="old,reads,new")
+    args = parser.parse_args()
+    root = args.root.resolve()
+    paths = args.paths.split(",")
+    log_freq = max(1, args.steps // 10)
+    print(
+        f"{os.cpu_count()} CPU cores; bf16 hardware: {has_fast_bf16('cpu')}; new path adds {fast_training_args()}"
+    )
+    print(
+        f"main job recipe, batch {SCALES['default'].batch_size}, {args.steps} steps per run, {args.rounds} rounds\n"
+    )
+    runs: dict[str, list[dict]] = {p: [] for p in paths}
+    for r in range(args.rounds):
+        for p in paths:
+            runs[p].append(run_path(p, root, args.steps, log_freq))
+            x = runs[p][-1]
+            print(
+                f"round {r + 1} {p}: {x['sps']:.1f} samples/s, wall {x['wall']:.0f} s",
+                file=sys.stderr,
+                flush=True,
+            )
+    base = statistics.median(x["sps"] for x in runs[paths[0]])
+    print("| path | samples/s (median) | vs old | updt_s | data_s | first logged window | wall per run |")
+    print("|---|---|---|---|---|---|---|")
+    for p in paths:
+        rs = runs[p]
+        med = statistics.median(x["sps"] for x in rs)
+        print(
+            f"| {p} | {med:.1f} | {med / base:.2f}x | {statistics.median(x['updt_s'] for x in rs):.3f} s "
+            f"| {statistics.median(x['data_s'] for x in rs):.3f} s "
+            f"| {statistics.median(x['first_window_s'] for x in rs):.0f} s "
+            f"| {statistics.median(x['wall'] for x in rs):.0f} s |"
+        )
+
+
+if __name__ == "__main__":
+    main()

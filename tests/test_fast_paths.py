@@ -1,0 +1,113 @@
+"""Each fast path of issue 22 against the path it replaces: the compiled training step and inference
+forward, bf16 autocast, the inference memo for unchanged games, and the main job's choice of them."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from lerobot_fixtures import make_config
+
+from lerobot_swinplus import SwinPlusPolicy, recipes
+from lerobot_swinplus.modeling_swinplus import combine_heads
+
+# A small Swin+ (same blocks, shifts, masks and heads; fewer pixels and channels) keeps compilation short.
+SMALL = dict(input_size=(72, 78), patch_size=(8, 6), embed_dims=(8, 32), n_obs_steps=2, token_norm="none")
+
+
+def _batch(b: int, cfg) -> dict[str, torch.Tensor]:
+    g = torch.Generator().manual_seed(1)
+    return {
+        "observation.image": torch.randn(b, cfg.n_obs_steps, 3, *cfg.input_size, generator=g),
+        "action": torch.randint(0, 4, (b, 1), generator=g),
+    }
+
+
+def _pair(**kwargs) -> tuple[SwinPlusPolicy, SwinPlusPolicy]:
+    """An eager policy and one with `kwargs`, same weights."""
+    torch.manual_seed(0)
+    eager = SwinPlusPolicy(make_config(**SMALL, dropout=0.0))
+    fast = SwinPlusPolicy(make_config(**SMALL, dropout=0.0, **kwargs))
+    fast.load_state_dict(eager.state_dict())
+    return eager, fast
+
+
+def test_compiled_step_and_inference_match_eager() -> None:
+    """`compile_model` gives the eager loss, logged figures and gradients within float rounding, in one
+    graph (no break at the logging); `compile_inference` gives the eager logits; neither changes the
+    state dict (the checkpoint's keys)."""
+    eager, fast = _pair(compile_model=True, compile_inference=True)
+    assert fast.state_dict().keys() == eager.state_dict().keys()
+    batch = _batch(8, eager.config)
+    explain = torch._dynamo.explain(fast.head_terms)(fast.model_inputs(batch), fast.targets(batch))
+    assert explain.graph_count == 1 and explain.graph_break_count == 0, explain.break_reasons
+    for _ in range(2):  # the second call runs the compiled graph, not the compilation
+        results = []
+        for policy in (eager, fast):
+            policy.train().zero_grad()
+            loss, info = policy.forward(batch)
+            loss.backward()
+            results.append((loss.detach(), info, [p.grad.clone() for p in policy.parameters()]))
+        (l0, i0, g0), (l1, i1, g1) = results
+        torch.testing.assert_close(l1, l0, rtol=1e-5, atol=1e-6)
+        assert i1.keys() == i0.keys() and all(abs(i1[k] - i0[k]) < 1e-4 for k in i0)
+        for a, b in zip(g1, g0, strict=True):
+            torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-6)
+    frame = {"observation.image": batch["observation.image"][:, -1]}
+    for policy in (eager, fast):
+        policy.eval().reset()
+    with torch.inference_mode():
+        torch.testing.assert_close(
+            fast.action_logits(frame), eager.action_logits(frame), rtol=1e-5, atol=1e-5
+        )
+
+
+def test_bf16_autocast_loss_stays_close_to_fp32() -> None:
+    """lerobot's `--policy.use_amp` runs the forward under bf16 autocast; the loss stays within 2 % of
+    fp32's, and every gradient is finite (the cross-entropy is taken in fp32)."""
+    torch.manual_seed(0)
+    policy = SwinPlusPolicy(make_config(**SMALL, dropout=0.0)).train()
+    batch = _batch(16, policy.config)
+    loss32, _ = policy.forward(batch)
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        loss16, info = policy.forward(batch)
+    assert loss16.dtype == torch.float32
+    assert abs(loss16.item() - loss32.item()) < 0.02 * loss32.item()
+    loss16.backward()
+    assert all(torch.isfinite(p.grad).all() for p in policy.parameters())
+
+
+def test_unchanged_games_reuse_their_logits_and_only_the_others_run(monkeypatch: pytest.MonkeyPatch) -> None:
+    """In a batch of games, a game whose stacked input repeats its last step's (a finished game frozen
+    by lerobot-eval, a frozen board) is not run again; every game's logits and actions equal a fresh
+    full-batch forward's."""
+    torch.manual_seed(0)
+    policy = SwinPlusPolicy(make_config(**SMALL)).eval()
+    rows: list[int] = []
+    forward = policy._logits
+    monkeypatch.setattr(policy, "_logits", lambda x: rows.append(len(x)) or forward(x))
+    g = torch.Generator().manual_seed(2)
+    frames = [torch.randn(4, 3, *policy.config.input_size, generator=g) for _ in range(5)]
+    for t in range(2, 5):
+        frames[t][:2] = frames[1][:2]  # games 0 and 1 stand still from step 1 on
+    policy.reset()
+    with torch.inference_mode():
+        got = [policy.action_logits({"observation.image": f}) for f in frames]
+        for t in range(1, 5):
+            stacked = torch.stack([frames[t - 1], frames[t]], 1).flatten(1, 2)
+            want = policy.model(stacked)
+            torch.testing.assert_close(got[t], combine_heads(want, "mean"), rtol=1e-5, atol=1e-5)
+    # Step 2 is the first whose input (frame 1, frame 1) can repeat: from step 3 on games 0, 1 are skipped.
+    assert rows == [4, 4, 4, 2, 2]
+    policy.reset()
+    assert policy._memo is None
+
+
+def test_main_job_asks_for_bf16_only_on_bf16_hardware(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The compiled step always; lerobot's bf16 autocast only where the CPU has AMX or AVX-512 BF16
+    (emulated bf16 was measured 10x slower than fp32)."""
+    for amx, avx512_bf16 in ((False, False), (True, False), (False, True)):
+        monkeypatch.setattr(torch.cpu, "_is_amx_tile_supported", lambda v=amx: v, raising=False)
+        monkeypatch.setattr(torch.cpu, "_is_avx512_bf16_supported", lambda v=avx512_bf16: v, raising=False)
+        args = recipes.fast_training_args("cpu")
+        assert "--policy.compile_model=true" in args
+        assert ("--policy.use_amp=true" in args) == (amx or avx512_bf16)
