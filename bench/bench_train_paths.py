@@ -9,8 +9,9 @@ differs:
 
 - `old`: the path before issue 22 (lerobot 0.6.1's delta-timestamp reads, eager PyTorch, fp32);
 - `reads`: the plugin's one-column delta-timestamp reads (`lerobot_swinplus.column_reads`) alone;
-- `new`: the main job's path now (`recipes.fast_training_args()`: column reads, the compiled
-  training step, bf16 autocast where the CPU has bf16 hardware);
+- `new`: every fast path (`recipes.fast_training_args("cpu")`: column reads, the compiled
+  training step, bf16 autocast where the CPU has bf16 hardware). The main job takes the compiled
+  step on a CPU without bf16 only for runs long enough to pay for its compilation;
 - `new_b64` (not in the default `--paths`): the new path at batch 64 for a quarter of the steps (the
   same samples): what a larger batch would buy, a recipe change that the main job has not adopted.
 
@@ -44,7 +45,8 @@ _FIGURE = re.compile(r"(updt_s|data_s):([0-9.]+)")
 
 def run_path(path: str, root: Path, steps: int, log_freq: int) -> dict:
     recipe = SCALES["default"]
-    extra = fast_training_args() if path.startswith("new") else ()
+    # The new path with every fast option this machine has, whatever the run's length.
+    extra = fast_training_args("cpu") if path.startswith("new") else ()
     batch = 64 if path == "new_b64" else recipe.batch_size
     steps, log_freq = steps * recipe.batch_size // batch, max(1, log_freq * recipe.batch_size // batch)
     env = stage_env()

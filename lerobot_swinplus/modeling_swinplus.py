@@ -163,19 +163,16 @@ class SwinPlusPolicy(PreTrainedPolicy):
             self.register_buffer("target_return", torch.zeros(()))
         self._context: list[tuple[Tensor, Tensor]] = []  # dt at inference: (frame, action) per past step
         self._frames: list[Tensor] = []  # n_obs_steps > 1 at inference: the last frames, oldest first
-        # `compile_model`: the training step's tensor work and the inference forward, each one graph
-        # (torch.compile is lazy: nothing is compiled until the first call).
         # `compile_model` / `compile_inference`: the training step's tensor work / the inference forward
-        # as one graph each (torch.compile is lazy: nothing compiles before the first call). Bound
-        # methods, not modules: a compiled module assigned here would join the state dict.
-        self._head_terms = self.head_terms
-        if config.compile_model:
-            self._head_terms = torch.compile(self.head_terms, mode=config.compile_mode, dynamic=False)
-        self._logits = self.model.forward
-        if config.compile_inference:
-            self._logits = torch.compile(self.model.forward, mode=config.compile_mode)
-        # The last inference input and its logits, per game of the batch (see `image_logits`).
-        self._memo: tuple[Tensor, Tensor] | None = None
+        # as one graph each, wrapped at their first call (so that a checkpoint trained compiled does
+        # not import the compiler in lerobot-eval). Bound methods, not modules: a compiled module
+        # assigned here would join the state dict.
+        self._compiled: dict[str, Any] = {}
+        # Inference memo (see `image_logits`): the last step's logits per game, and for how many steps
+        # in a row each game's newest frame has equalled the one before.
+        self._memo: Tensor | None = None
+        self._memo_frame: Tensor | None = None  # n_obs_steps = 1: the last frame (no queue to read it from)
+        self._still: Tensor | None = None
 
     def generate_model_card(
         self,
@@ -202,6 +199,8 @@ class SwinPlusPolicy(PreTrainedPolicy):
         self._context = []
         self._frames = []
         self._memo = None
+        self._memo_frame = None
+        self._still = None
 
     def stacked_frames(self, frame: Tensor) -> Tensor:
         """`(B, n_obs_steps, 3, H, W)`: the queued past frames and the current `(B, 3, H, W)`.
@@ -320,7 +319,7 @@ class SwinPlusPolicy(PreTrainedPolicy):
         if self.config.backbone == "dt" and self.training:
             # inputs[1] holds the returns-to-go (B, K); the current step's is the last.
             self.target_return.copy_(torch.maximum(self.target_return, inputs[1][:, -1].detach().max()))
-        per_head, stats = self._head_terms(inputs, target)
+        per_head, stats = self._compiled_or_eager("head_terms", self.head_terms)(inputs, target)
         per_sample = (self.head_weights[:, None] * per_head).sum(0)  # (B,)
         if self.config.action_lead and (pad := batch.get(f"{ACTION}_is_pad")) is not None:
             # Within `action_lead` of an episode's end lerobot repeats the last press: no label.
@@ -351,31 +350,55 @@ class SwinPlusPolicy(PreTrainedPolicy):
         """
         frame = batch[self.config.image_key]
         self.check_frame(frame)
+        forward = self._compiled_or_eager("inference", self.model.forward)
         if self.config.backbone == "dt":
-            return combine_heads(self._logits(*self.dt_inference_inputs(frame)), self.config.inference_head)
-        if self.config.n_obs_steps > 1:
-            return self.image_logits(self.image_input(self.stacked_frames(frame)))
-        return self.image_logits(self.image_input(frame))
-
-    def image_logits(self, x: Tensor) -> Tensor:
-        """`(B, K)` logits of `config.inference_head` for the image backbones' input `(B, T * 3, H, W)`.
-
-        A game whose input equals its previous step's gets that step's logits back without running
-        the model: in evaluation the network is a fixed function, and lerobot-eval keeps stepping
-        every game of a batch until the longest ends, feeding a finished one its last observation
-        (`FreezeAfterEpisodeEnd`); frozen boards repeat frames too. Only the other games are run, as
-        a smaller batch. In training mode (dropout) everything is run.
-        """
-        memo = self._memo
-        if self.training or memo is None or memo[0].shape != x.shape:
-            logits = combine_heads(self._logits(x), self.config.inference_head)
+            return combine_heads(forward(*self.dt_inference_inputs(frame)), self.config.inference_head)
+        previous = self._frames[-1] if self._frames else self._memo_frame
+        x = self.image_input(self.stacked_frames(frame) if self.config.n_obs_steps > 1 else frame)
+        repeated = self.repeated_inputs(frame, previous)
+        if repeated is None or not bool(repeated.any()):
+            logits = combine_heads(forward(x), self.config.inference_head)
         else:
-            fresh = (x != memo[0]).flatten(1).any(1)  # (B,) games whose input changed
-            logits = memo[1].clone()
+            # Only the games whose input changed are run, as a smaller batch.
+            logits = self._memo.clone()
+            fresh = ~repeated
             if bool(fresh.any()):
-                logits[fresh] = combine_heads(self._logits(x[fresh]), self.config.inference_head)
-        self._memo = None if self.training else (x, logits)
+                logits[fresh] = combine_heads(forward(x[fresh]), self.config.inference_head)
+        # Training mode (dropout) leaves no memo: its logits are not the network's fixed function.
+        self._memo = None if self.training else logits
+        self._memo_frame = frame if self.config.n_obs_steps == 1 else None
         return logits
+
+    def repeated_inputs(self, frame: Tensor, previous: Tensor | None) -> Tensor | None:
+        """`(B,)` bool: the games whose whole input (the last `n_obs_steps` frames) equals the one of
+        the step before, whose logits the memo then holds; None when there is no usable memo.
+
+        In evaluation the network is a fixed function of its input, and lerobot-eval keeps stepping
+        every game of a batch until the longest ends, feeding a finished game its last observation
+        (`FreezeAfterEpisodeEnd`); frozen boards repeat frames too. The input repeats when the
+        newest frame has equalled the one before for `n_obs_steps` steps in a row; only that frame
+        is compared (`torch.equal` per game stops at the first difference).
+        """
+        if self.training or previous is None or previous.shape != frame.shape:
+            self._still = None
+            return None
+        same = torch.tensor([torch.equal(f, p) for f, p in zip(frame, previous, strict=True)])
+        self._still = (self._still + 1) * same if self._still is not None else same.long()
+        if self._memo is None or self._memo.shape[0] != frame.shape[0]:
+            return None
+        return (self._still >= self.config.n_obs_steps).to(frame.device)
+
+    def _compiled_or_eager(self, name: str, fn: Any) -> Any:
+        """`fn`, or its `torch.compile` if the config asks for it (`compile_model` for the training
+        step, `compile_inference` for the inference forward), wrapped once at the first call."""
+        wanted = self.config.compile_model if name == "head_terms" else self.config.compile_inference
+        if not wanted:
+            return fn
+        if name not in self._compiled:
+            # The training step has one batch size; the inference batch shrinks with the memo.
+            dynamic = False if name == "head_terms" else None
+            self._compiled[name] = torch.compile(fn, mode=self.config.compile_mode, dynamic=dynamic)
+        return self._compiled[name]
 
     @torch.no_grad()
     def select_action(self, batch: dict[str, Tensor], **kwargs: Any) -> Tensor:

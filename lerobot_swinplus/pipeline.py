@@ -53,7 +53,7 @@ from .pipeline_stages import (
     score_table,
     watch_stage,
 )
-from .recipes import SCALES, Recipe, fast_training_args, merge_policy_args
+from .recipes import SCALES, Recipe, merge_policy_args
 from .stages import stop_all
 
 
@@ -138,10 +138,7 @@ def recipe_from(args: argparse.Namespace) -> Recipe:
     recipe = replace(recipe, **{k: v for k, v in overrides.items() if v is not None})
     if args.epochs is not None and args.steps is None:
         recipe = replace(recipe, steps=None)  # an explicit --epochs beats the scale's fixed steps
-    # The fast training path for this machine (compiled step; bf16 where the CPU has it), under the
-    # recipe's flags and the user's, which can switch either off (`--policy.compile_model=false`).
-    fast = fast_training_args() if recipe.fast_training else ()
-    return replace(recipe, policy_args=merge_policy_args(fast + recipe.policy_args, args.policy_args))
+    return replace(recipe, policy_args=merge_policy_args(recipe.policy_args, args.policy_args))
 
 
 # The smallest value each numeric flag takes (None: the flag was not given).

@@ -19,7 +19,7 @@ import numpy as np
 from . import baseline_cache
 from .console import Games, Stage, bar_progress, games_progress, train_progress
 from .pipeline_job import Job
-from .recipes import Recipe, steps_for
+from .recipes import Recipe, fast_training_args, merge_policy_args, steps_for
 from .report import plot_curves, plot_scores, write_report
 from .stages import (
     REPO_ID,
@@ -183,7 +183,10 @@ def train_stage(job: Job, r: int, steps: int, init: Path | None, eval_split: flo
                 job.recipe.batch_size,
                 job.args.train_seed + r,
                 log_freq,
-                job.recipe.policy_args,
+                # The fast path for this machine and budget, under the recipe's and the user's flags.
+                merge_policy_args(fast_training_args("cpu", steps), job.recipe.policy_args)
+                if job.recipe.fast_training
+                else job.recipe.policy_args,
                 init=init,
                 eval_split=eval_split,
                 processes=job.recipe.train_processes,

@@ -101,10 +101,22 @@ def has_fast_bf16(device: str) -> bool:
     )
 
 
-def fast_training_args(device: str = "cpu") -> tuple[str, ...]:
-    """The policy flags of the main job's fast training path (docs/performance.md): the compiled
-    training step, and lerobot's bf16 autocast (`--policy.use_amp`) where the hardware has bf16."""
-    return ("--policy.compile_model=true", *(("--policy.use_amp=true",) if has_fast_bf16(device) else ()))
+# On a CPU without bf16 hardware the compiled step saved ~25 ms a step of the main job's lerobot-train
+# (0.212 -> 0.183 s `updt_s`, 2 cores, AVX2) against a cold compilation of ~80 s: it pays after ~3,200
+# steps (docs/performance.md). With bf16 hardware, compilation and bf16 together made the step 1.46x.
+COMPILE_PAYS_AFTER_STEPS = 4000
+
+
+def fast_training_args(device: str = "cpu", steps: int | None = None) -> tuple[str, ...]:
+    """The policy flags of the fast training path for `device` and a run of `steps` (docs/performance.md):
+    lerobot's bf16 autocast (`--policy.use_amp`) and the compiled step where the hardware has bf16;
+    without it, the compiled step alone, once the run is long enough to pay for the compilation
+    (None: assume it is)."""
+    if has_fast_bf16(device):
+        return ("--policy.use_amp=true", "--policy.compile_model=true")
+    if steps is None or steps >= COMPILE_PAYS_AFTER_STEPS:
+        return ("--policy.compile_model=true",)
+    return ()
 
 
 def playing_policy_args(backbone: str) -> tuple[str, ...]:

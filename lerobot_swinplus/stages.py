@@ -176,6 +176,10 @@ def eval_command(
         "--env.task=MsPacman-v5",
         f"--eval.n_episodes={episodes}",
         f"--eval.batch_size={min(batch_size, episodes)}",
+        # The games in this process, one after another: lerobot's default, a process per game
+        # (AsyncVectorEnv), took 111 s to start 30 of them and played slower on 2 cores
+        # (docs/performance.md).
+        "--eval.use_async_envs=false",
         "--policy.device=cpu",
         f"--output_dir={eval_dir}",
         f"--seed={seed}",

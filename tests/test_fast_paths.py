@@ -83,8 +83,8 @@ def test_unchanged_games_reuse_their_logits_and_only_the_others_run(monkeypatch:
     torch.manual_seed(0)
     policy = SwinPlusPolicy(make_config(**SMALL)).eval()
     rows: list[int] = []
-    forward = policy._logits
-    monkeypatch.setattr(policy, "_logits", lambda x: rows.append(len(x)) or forward(x))
+    forward = policy.model.forward
+    monkeypatch.setattr(policy.model, "forward", lambda x: rows.append(len(x)) or forward(x))
     g = torch.Generator().manual_seed(2)
     frames = [torch.randn(4, 3, *policy.config.input_size, generator=g) for _ in range(5)]
     for t in range(2, 5):
@@ -94,20 +94,42 @@ def test_unchanged_games_reuse_their_logits_and_only_the_others_run(monkeypatch:
         got = [policy.action_logits({"observation.image": f}) for f in frames]
         for t in range(1, 5):
             stacked = torch.stack([frames[t - 1], frames[t]], 1).flatten(1, 2)
-            want = policy.model(stacked)
+            want = forward(stacked)
             torch.testing.assert_close(got[t], combine_heads(want, "mean"), rtol=1e-5, atol=1e-5)
-    # Step 2 is the first whose input (frame 1, frame 1) can repeat: from step 3 on games 0, 1 are skipped.
+    # Games 0 and 1 have the input (frame 1, frame 1) from step 2 on: steps 3 and 4 skip them.
     assert rows == [4, 4, 4, 2, 2]
     policy.reset()
     assert policy._memo is None
 
 
 def test_main_job_asks_for_bf16_only_on_bf16_hardware(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The compiled step always; lerobot's bf16 autocast only where the CPU has AMX or AVX-512 BF16
-    (emulated bf16 was measured 10x slower than fp32)."""
+    """bf16 autocast and the compiled step where the CPU has AMX or AVX-512 BF16 (emulated bf16 was
+    measured 10x slower than fp32); without, the compiled step only for runs long enough to pay for
+    its compilation."""
+    long, short = recipes.COMPILE_PAYS_AFTER_STEPS, recipes.COMPILE_PAYS_AFTER_STEPS - 1
     for amx, avx512_bf16 in ((False, False), (True, False), (False, True)):
         monkeypatch.setattr(torch.cpu, "_is_amx_tile_supported", lambda v=amx: v, raising=False)
         monkeypatch.setattr(torch.cpu, "_is_avx512_bf16_supported", lambda v=avx512_bf16: v, raising=False)
-        args = recipes.fast_training_args("cpu")
-        assert "--policy.compile_model=true" in args
-        assert ("--policy.use_amp=true" in args) == (amx or avx512_bf16)
+        bf16 = amx or avx512_bf16
+        for steps in (short, long):
+            args = recipes.fast_training_args("cpu", steps)
+            assert ("--policy.use_amp=true" in args) == bf16
+            assert ("--policy.compile_model=true" in args) == (bf16 or steps == long)
+
+
+def test_one_frame_memo_and_no_memo_in_training_mode() -> None:
+    """With one frame a game is skipped as soon as its frame repeats; in training mode (dropout) every
+    game is run and nothing is kept."""
+    torch.manual_seed(0)
+    policy = SwinPlusPolicy(make_config(**{**SMALL, "n_obs_steps": 1})).eval()
+    frame = torch.randn(3, 3, *policy.config.input_size)
+    later = frame.clone()
+    later[2] += 1.0
+    with torch.inference_mode():
+        first = policy.action_logits({"observation.image": frame})
+        second = policy.action_logits({"observation.image": later})
+        torch.testing.assert_close(second[:2], first[:2])
+        torch.testing.assert_close(second, combine_heads(policy.model(later), "mean"), rtol=1e-5, atol=1e-5)
+        policy.train()
+        policy.action_logits({"observation.image": later})
+        assert policy._memo is None
