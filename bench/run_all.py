@@ -34,13 +34,28 @@ BENCHES = {
     ],
     "profile": ["bench/profile_swinplus.py"],
     "step_options": ["bench/bench_step_options.py"],
+    "train_paths": [
+        "bench/bench_train_paths.py",
+        "--dataset.root",
+        "runs/main/data/round0",
+        "--rounds",
+        "1",
+        "--paths",
+        "old,reads,new,new_b64",
+    ],
 }
 
 
 def versions() -> str:
-    from importlib.metadata import version
+    from importlib.metadata import PackageNotFoundError, version
 
-    libs = ", ".join(f"{n} {version(n)}" for n in ("torch", "lerobot", "timm", "opencv-python-headless"))
+    def installed(name: str) -> str:
+        try:
+            return f"{name} {version(name)}"
+        except PackageNotFoundError:  # timm comes with the `bench` extra, which only bench_train needs
+            return f"{name} not installed"
+
+    libs = ", ".join(installed(n) for n in ("torch", "lerobot", "timm", "opencv-python-headless"))
     cpu = platform.processor() or platform.machine()
     model = ""
     cpuinfo = Path("/proc/cpuinfo")

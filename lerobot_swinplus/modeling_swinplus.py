@@ -168,8 +168,8 @@ class SwinPlusPolicy(PreTrainedPolicy):
         # not import the compiler in lerobot-eval). Bound methods, not modules: a compiled module
         # assigned here would join the state dict.
         self._compiled: dict[str, Any] = {}
-        # Inference memo (see `image_logits`): the last step's logits per game, and for how many steps
-        # in a row each game's newest frame has equalled the one before.
+        # Inference memo (see `repeated_inputs`): the last step's logits per game, and for how many
+        # steps in a row each game's newest frame has equalled the one before.
         self._memo: Tensor | None = None
         self._memo_frame: Tensor | None = None  # n_obs_steps = 1: the last frame (no queue to read it from)
         self._still: Tensor | None = None
@@ -195,7 +195,7 @@ class SwinPlusPolicy(PreTrainedPolicy):
         return self.parameters()
 
     def reset(self) -> None:
-        """Start of an episode: forget the `dt` context and the queue of past frames."""
+        """Start of an episode: forget the `dt` context, the queue of past frames and the memo."""
         self._context = []
         self._frames = []
         self._memo = None
@@ -346,7 +346,8 @@ class SwinPlusPolicy(PreTrainedPolicy):
 
         `batch[image]` is the current preprocessed frame `(B, 3, H, W)`. With `n_obs_steps` > 1 the
         frame joins the queue of past frames (cleared by `reset`); `dt` reads its episode context,
-        which `select_action` extends.
+        which `select_action` extends. The image backbones run only the games whose input changed
+        since the last call (`repeated_inputs`); the others get their last logits back.
         """
         frame = batch[self.config.image_key]
         self.check_frame(frame)

@@ -34,8 +34,8 @@ class Recipe:
     noop_max: int | None = None  # agc-record's longest no-op start (None: its default)
     keep_frozen: bool = False  # label frozen boards with the held press instead of NOOP (an ablation)
     steps: int | None = None  # round-0 training steps; fixes the budget whatever the frames recorded
-    # `fast_training_args()`: the compiled training step (and bf16 where the CPU has it). The same
-    # model and updates within float rounding; the compilation costs about 80 s per lerobot-train run.
+    # `fast_training_args()`: bf16 autocast and the compiled training step where the hardware has bf16.
+    # The same model and updates within rounding; the compilation costs ~80 s per lerobot-train run.
     fast_training: bool = True
 
     @property
@@ -101,21 +101,13 @@ def has_fast_bf16(device: str) -> bool:
     )
 
 
-# On a CPU without bf16 hardware the compiled step saved ~25 ms a step of the main job's lerobot-train
-# (0.212 -> 0.183 s `updt_s`, 2 cores, AVX2) against a cold compilation of ~80 s: it pays after ~3,200
-# steps (docs/performance.md). With bf16 hardware, compilation and bf16 together made the step 1.46x.
-COMPILE_PAYS_AFTER_STEPS = 4000
-
-
-def fast_training_args(device: str = "cpu", steps: int | None = None) -> tuple[str, ...]:
-    """The policy flags of the fast training path for `device` and a run of `steps` (docs/performance.md):
-    lerobot's bf16 autocast (`--policy.use_amp`) and the compiled step where the hardware has bf16;
-    without it, the compiled step alone, once the run is long enough to pay for the compilation
-    (None: assume it is)."""
+def fast_training_args(device: str = "cpu") -> tuple[str, ...]:
+    """The policy flags of the fast training path for `device` (docs/performance.md): lerobot's bf16
+    autocast (`--policy.use_amp`) and the compiled step where the hardware has bf16 (the step 1.46x
+    at batch 16 on an AMX CPU); none without: on a 2-core AVX2 CPU a whole lerobot-train run went no
+    faster compiled (64.0 against 66.2 samples/s, the ~80 s compilation on top)."""
     if has_fast_bf16(device):
         return ("--policy.use_amp=true", "--policy.compile_model=true")
-    if steps is None or steps >= COMPILE_PAYS_AFTER_STEPS:
-        return ("--policy.compile_model=true",)
     return ()
 
 

@@ -103,18 +103,17 @@ def test_unchanged_games_reuse_their_logits_and_only_the_others_run(monkeypatch:
 
 
 def test_main_job_asks_for_bf16_only_on_bf16_hardware(monkeypatch: pytest.MonkeyPatch) -> None:
-    """bf16 autocast and the compiled step where the CPU has AMX or AVX-512 BF16 (emulated bf16 was
-    measured 10x slower than fp32); without, the compiled step only for runs long enough to pay for
-    its compilation."""
-    long, short = recipes.COMPILE_PAYS_AFTER_STEPS, recipes.COMPILE_PAYS_AFTER_STEPS - 1
+    """bf16 autocast and the compiled step where the CPU has AMX or AVX-512 BF16; neither without
+    (emulated bf16 was measured 10x slower than fp32, and the compiled step bought nothing in a whole
+    lerobot-train run on an AVX2 CPU)."""
     for amx, avx512_bf16 in ((False, False), (True, False), (False, True)):
         monkeypatch.setattr(torch.cpu, "_is_amx_tile_supported", lambda v=amx: v, raising=False)
         monkeypatch.setattr(torch.cpu, "_is_avx512_bf16_supported", lambda v=avx512_bf16: v, raising=False)
-        bf16 = amx or avx512_bf16
-        for steps in (short, long):
-            args = recipes.fast_training_args("cpu", steps)
-            assert ("--policy.use_amp=true" in args) == bf16
-            assert ("--policy.compile_model=true" in args) == (bf16 or steps == long)
+        args = recipes.fast_training_args("cpu")
+        if amx or avx512_bf16:
+            assert args == ("--policy.use_amp=true", "--policy.compile_model=true")
+        else:
+            assert args == ()
 
 
 def test_one_frame_memo_and_no_memo_in_training_mode() -> None:
