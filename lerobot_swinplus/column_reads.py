@@ -12,19 +12,16 @@ only that column. `install()` gives lerobot 0.6's `DatasetReader` the same metho
 the same tensors (`tests/test_column_reads.py` compares every key, padding included), and nothing in
 site-packages changes. The plugin installs it when it is imported, which `lerobot-train` does
 before it builds its dataset; DataLoader workers inherit it. `SWINPLUS_COLUMN_READS=0` leaves
-lerobot's own method in place (the old path, for `bench/bench_lerobot_train.py`).
+lerobot's own method in place (the old path, for `bench/bench_train_paths.py`).
 """
 
 from __future__ import annotations
 
-import logging
 import os
 from importlib.metadata import version
 from typing import Any
 
 import torch
-
-logger = logging.getLogger(__name__)
 
 ENV_SWITCH = "SWINPLUS_COLUMN_READS"
 

@@ -183,7 +183,7 @@ def train_stage(job: Job, r: int, steps: int, init: Path | None, eval_split: flo
                 job.recipe.batch_size,
                 job.args.train_seed + r,
                 log_freq,
-                # The fast path for this machine and budget, under the recipe's and the user's flags.
+                # The fast path for this machine's CPU, under the recipe's and the user's flags.
                 merge_policy_args(fast_training_args("cpu"), job.recipe.policy_args)
                 if job.recipe.fast_training
                 else job.recipe.policy_args,

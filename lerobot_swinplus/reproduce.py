@@ -12,8 +12,8 @@ plays `lerobot-eval --env.type=atari` on the same game seeds, and writes a model
 figures into the checkpoint (a hub-format folder).
 A random agent (and the expert, unless a main-job report on the same seeds is given) gives the
 reference rows on the same game seeds: served from the baseline cache where it holds those games
-(`baseline_cache`: the same scores, keyed on everything they depend on), else played. `--jobs` runs (backbone, seed) pairs side by side,
-one CPU thread each. Each finished cell is kept as `<backbone>/seed<S>/cell.json`: `--resume`
+(`baseline_cache`: the same scores, keyed on everything they depend on), else played. `--jobs`
+runs (backbone, seed) pairs side by side, one CPU thread each. Each finished cell is kept as `<backbone>/seed<S>/cell.json`: `--resume`
 continues an interrupted run from the cells it completed (a 12-cell table takes hours here).
 
 Output: `<output>/results.md` (and, with `--docs DIR`, `DIR/results.md` plus its plots in
