@@ -33,7 +33,7 @@ from torch import Tensor, nn
 from torch.utils.flop_counter import FlopCounterMode
 
 from lerobot_swinplus import SwinPlusConfig, SwinPlusPolicy
-from lerobot_swinplus.backbone_swinplus import SwinPlusBackbone
+from lerobot_swinplus.policy.backbone_swinplus import SwinPlusBackbone
 
 ACTIONS = ["UP", "RIGHT", "LEFT", "DOWN"]
 H, W = 252, 234

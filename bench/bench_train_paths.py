@@ -37,8 +37,8 @@ from pathlib import Path
 from bench_lerobot_train import parse_steps
 
 from lerobot_swinplus.column_reads import ENV_SWITCH
-from lerobot_swinplus.recipes import SCALES, fast_training_args, has_fast_bf16, merge_policy_args
-from lerobot_swinplus.stages import stage_env, train_command
+from lerobot_swinplus.jobs.commands import stage_env, train_command
+from lerobot_swinplus.jobs.recipes import SCALES, fast_training_args, has_fast_bf16, merge_policy_args
 
 _FIGURE = re.compile(r"(updt_s|data_s):([0-9.]+)")
 

@@ -8,13 +8,19 @@ A trajectory file is a metadata line (`db traj id : N`), a header
 `True`/`False` (and may put spaces around fields); v2 writes `0`/`1`. Screen `k` was captured
 before action `k` was applied.
 
-The reader lives in `dataset_tools.agc_parser`; this module holds what both the reader, the
-converter and the demonstration recorder share.
+Beside the layout, the demonstration recorder (`lerobot_swinplus.game.recorder`) writes who pressed
+what at each decision, `<root>/actors/<game>/<N>.csv` (`frame,actor,action`).
+
+The reader lives in `dataset_tools.agc_parser`; this module holds what the reader, the converter and
+the recorder share: the vocabulary (ALE action ids, the paper's actions, the screen size, 60 Hz), the
+paths, and the writers.
 """
 
 from __future__ import annotations
 
+import csv
 import os
+import shutil
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -49,6 +55,9 @@ ALE_ACTION_IDS: dict[str, int] = {name: i for i, name in enumerate(ALE_ACTION_NA
 PAPER_ACTIONS: tuple[str, ...] = ("UP", "RIGHT", "LEFT", "DOWN")
 
 AGC_HEADER = "frame,reward,score,terminal,action"
+ACTORS_HEADER = "frame,actor,action"
+# AGC records every emulator frame of the 60 Hz console.
+AGC_FPS = 60
 SCREEN_HEIGHT, SCREEN_WIDTH = 210, 160
 
 # AGC game folder name -> ALE/gymnasium game id.
@@ -67,6 +76,45 @@ def trajectory_path(root: Path, game: str, traj_id: int) -> Path:
 
 def screens_dir(root: Path, game: str, traj_id: int) -> Path:
     return Path(root) / "screens" / game / str(traj_id)
+
+
+def existing_ids(root: Path, game: str) -> list[int]:
+    """Ids of the finished trajectories (`<id>.txt`) already under `root`, ascending."""
+    tdir = Path(root) / "trajectories" / game
+    return sorted(int(p.stem) for p in tdir.glob("*.txt") if p.stem.isdigit()) if tdir.is_dir() else []
+
+
+def actors_path(root: Path, game: str, traj_id: int) -> Path:
+    """Who pressed what at each decision of a recorded trajectory (beside the AGC layout)."""
+    return Path(root) / "actors" / game / f"{traj_id}.csv"
+
+
+def read_actors(root: Path, game: str, traj_id: int) -> tuple[list[str], list[int]]:
+    """`(actors, ale_actions)` per decision, as `record_episode` wrote them."""
+    with open(actors_path(root, game, traj_id), newline="") as f:
+        rows = list(csv.DictReader(f))
+    return [r["actor"] for r in rows], [int(r["action"]) for r in rows]
+
+
+def write_actors(root: Path, game: str, traj_id: int, pressed: list[tuple[int, str, int]]) -> None:
+    """Write `(frame, actor, ale_action)` per decision, atomically (a `.partial` file, then a rename)."""
+    path = actors_path(root, game, traj_id)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".csv.partial")
+    with open(tmp, "w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(ACTORS_HEADER.split(","))
+        writer.writerows(pressed)
+    os.replace(tmp, path)
+
+
+def discard_trajectory(root: Path, game: str, traj_id: int) -> None:
+    """Remove a trajectory's files and screens (an unfinished or replaced episode)."""
+    tpath = trajectory_path(root, game, traj_id)
+    tpath.unlink(missing_ok=True)
+    tpath.with_suffix(".txt.partial").unlink(missing_ok=True)
+    actors_path(root, game, traj_id).unlink(missing_ok=True)
+    shutil.rmtree(screens_dir(root, game, traj_id), ignore_errors=True)
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,7 @@ import hashlib
 from collections.abc import Iterable
 from pathlib import Path
 
-from dataset_tools.agc_layout import ALE_ACTION_IDS, screens_dir, trajectory_path
+from dataset_tools.agc_layout import ALE_ACTION_IDS, existing_ids, screens_dir, trajectory_path
 from dataset_tools.agc_parser import read_trajectory
 
 NOOP = ALE_ACTION_IDS["NOOP"]
@@ -55,8 +55,6 @@ def max_common_prefix(root: Path, game: str, ids: Iterable[int]) -> int:
 
 def repeated_screens(held: Path, train: Path, game: str) -> tuple[int, int]:
     """`(repeated, total)`: held-out labelled decisions whose screen is also a training decision's."""
-    from dataset_tools.agc_record import existing_ids
-
     seen = {h for i in existing_ids(train, game) for h in labelled_screen_hashes(train, game, i)}
     held_hashes = [h for i in existing_ids(held, game) for h in labelled_screen_hashes(held, game, i)]
     return sum(h in seen for h in held_hashes), len(held_hashes)

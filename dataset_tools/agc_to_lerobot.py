@@ -23,15 +23,15 @@ from pathlib import Path
 from dataset_tools.agc_actions import ActionSet
 from dataset_tools.agc_episode import EpisodePlan, plan_episode
 from dataset_tools.agc_errors import AgcError, AgcInputError
-from dataset_tools.agc_layout import PAPER_ACTIONS, screens_dir, trajectory_path
+from dataset_tools.agc_layout import AGC_FPS, PAPER_ACTIONS, screens_dir, trajectory_path
 from dataset_tools.agc_parser import count_screens, read_trajectory, repair_trajectory
+from dataset_tools.agc_screens import quiet_opencv
 from dataset_tools.agc_summary import SUMMARY_FILE, SummaryBuilder
 from dataset_tools.atomic_dir import atomic_dir, check_destination
 from dataset_tools.cli_signals import signals_raise_keyboard_interrupt
 
 logger = logging.getLogger("agc-to-lerobot")
 
-AGC_FPS = 60  # AGC records every emulator frame
 STORAGES = ("image", "video")
 
 
@@ -302,8 +302,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.push_to_hub and (not args.repo_id or args.repo_id.startswith("local/")):
         parser.error("--push-to-hub needs --repo-id <user>/<name> (the hub repo to create)")
     logging.basicConfig(level=logging.WARNING, format="agc-to-lerobot: %(levelname)s: %(message)s")
-    from dataset_tools.agc_screens import quiet_opencv
-
     quiet_opencv()  # this process is ours: bad screens are reported by our one-line errors
     # `kill` (SIGTERM) unwinds like Ctrl-C, so that the temporary output is removed on the way out.
     try:

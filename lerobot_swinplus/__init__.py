@@ -6,10 +6,22 @@ lerobot 0.6's dataset reader one-column delta-timestamp reads (`column_reads`: t
 fraction of the decoding).
 """
 
-from . import column_reads, envs  # noqa: F401  (envs registers --env.type=atari and gym_atari/<task>)
-from .configuration_swinplus import SwinPlusConfig
-from .modeling_swinplus import SwinPlusPolicy
-from .processor_swinplus import SwinPlusPreprocessorStep, make_swinplus_pre_post_processors
+import dataset_tools
+
+if getattr(dataset_tools, "OWNER", None) != "lerobot_policy_swinplus":
+    raise ImportError(
+        f"the `dataset_tools` package imported from {dataset_tools.__file__} is not lerobot-swinplus's "
+        "(another installed distribution ships a package of that name): uninstall it, or run from a "
+        "separate virtual environment"
+    )
+
+from . import column_reads, game  # noqa: F401  (game registers --env.type=atari and gym_atari/<task>)
+from .policy import (
+    SwinPlusConfig,
+    SwinPlusPolicy,
+    SwinPlusPreprocessorStep,
+    make_swinplus_pre_post_processors,
+)
 
 column_reads.install()
 

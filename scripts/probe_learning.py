@@ -22,9 +22,9 @@ import torch
 from lerobot.datasets import LeRobotDataset
 from torch import nn
 
-from lerobot_swinplus.configuration_swinplus import SwinPlusConfig
-from lerobot_swinplus.modeling_swinplus import SwinPlusPolicy, combine_heads
-from lerobot_swinplus.processor_swinplus import SwinPlusPreprocessorStep, compute_background
+from lerobot_swinplus.policy.configuration_swinplus import SwinPlusConfig
+from lerobot_swinplus.policy.modeling_swinplus import SwinPlusPolicy, combine_heads
+from lerobot_swinplus.policy.processor_swinplus import SwinPlusPreprocessorStep, compute_background
 
 
 class NatureCNN(nn.Module):

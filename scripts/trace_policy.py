@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import argparse
 
-from lerobot_swinplus.envs.atari_env import AtariEnv
-from lerobot_swinplus.expert.mspacman_ram import PLAYER_X, PLAYER_Y
-from lerobot_swinplus.play import PolicyPlayer
+from lerobot_swinplus.game.atari_env import AtariEnv
+from lerobot_swinplus.game.expert.mspacman_ram import PLAYER_X, PLAYER_Y
+from lerobot_swinplus.game.play import PolicyPlayer
 
 
 def main() -> None:

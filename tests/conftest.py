@@ -18,7 +18,7 @@ from lerobot_fixtures import make_mspacman_dataset  # noqa: E402
 @pytest.fixture(autouse=True, scope="session")
 def _own_baseline_cache(tmp_path_factory: pytest.TempPathFactory):
     """Baseline games the tests play (the jobs they run included) are cached apart, not in the user's
-    cache (`lerobot_swinplus.baseline_cache`); the shipped table is read as usual."""
+    cache (`lerobot_swinplus.game.baseline_cache`); the shipped table is read as usual."""
     before = os.environ.get("SWINPLUS_BASELINE_CACHE")
     os.environ["SWINPLUS_BASELINE_CACHE"] = str(tmp_path_factory.mktemp("baseline_cache"))
     yield

@@ -114,7 +114,7 @@ def make_checkpoint(path: Path, seed: int = 0, **config_kwargs) -> Path:
     from lerobot.policies.factory import make_pre_post_processors
 
     from lerobot_swinplus import SwinPlusPolicy
-    from lerobot_swinplus.processor_swinplus import compute_background
+    from lerobot_swinplus.policy.processor_swinplus import compute_background
 
     torch.manual_seed(seed)
     config = make_config(**config_kwargs)

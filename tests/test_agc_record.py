@@ -9,11 +9,11 @@ import cv2
 import numpy as np
 import pytest
 
-from dataset_tools import agc_record
-from dataset_tools.agc_layout import ALE_ACTION_IDS, PAPER_ACTIONS, screens_dir, trajectory_path
+from dataset_tools.agc_layout import ALE_ACTION_IDS, PAPER_ACTIONS, read_actors, screens_dir, trajectory_path
 from dataset_tools.agc_parser import read_trajectory
-from dataset_tools.agc_record import RecordingInterrupted, main, read_actors, record
-from lerobot_swinplus.envs import AtariEnv
+from lerobot_swinplus.game import AtariEnv, recorder
+from lerobot_swinplus.game.record_cli import main
+from lerobot_swinplus.game.recorder import RecordingInterrupted, record
 
 GAME = "mspacman"
 # The game holds still for ~60 decisions after reset (frozen: NOOP labels); 120 includes real play.
@@ -52,7 +52,7 @@ def test_layout_and_rows(recorded: tuple[Path, list[dict]]) -> None:
     np.testing.assert_array_equal(traj.score, np.cumsum(traj.reward))
     assert traj.score[-1] == s["score"] and not traj.terminal.any()  # cut by max_steps, not game over
     assert len(list(screens_dir(root, GAME, 0).glob("*.png"))) == STEPS + 1
-    assert json.loads((root / agc_record.SUMMARY_FILE).read_text().splitlines()[0]) == s
+    assert json.loads((root / recorder.SUMMARY_FILE).read_text().splitlines()[0]) == s
     actors, pressed = read_actors(root, GAME, 0)
     assert len(actors) == STEPS and sum(s["actors"].values()) == STEPS
     assert set(actors) == {"expert", "noise"} and s["actors"]["noise"] == actors.count("noise")
@@ -109,7 +109,7 @@ def test_dagger_presses_the_policy_with_probability_one_minus_beta(tmp_path: Pat
     records exactly what plain recording does."""
     from lerobot_fixtures import make_checkpoint
 
-    from lerobot_swinplus.play import PolicyPlayer
+    from lerobot_swinplus.game.play import PolicyPlayer
 
     ckpt = make_checkpoint(tmp_path / "ckpt")
     kw = {"max_steps": STEPS, "progress": False}
@@ -161,7 +161,7 @@ def test_ids_append_refuse_and_overwrite(tmp_path: Path) -> None:
 
 
 def test_ctrl_c_keeps_only_whole_episodes(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    real_write = agc_record.write_screen
+    real_write = recorder.write_screen
     calls = {"n": 0}
 
     def write_then_interrupt(path: Path, rgb: np.ndarray) -> None:
@@ -170,7 +170,7 @@ def test_ctrl_c_keeps_only_whole_episodes(tmp_path: Path, monkeypatch: pytest.Mo
             raise KeyboardInterrupt
         real_write(path, rgb)
 
-    monkeypatch.setattr(agc_record, "write_screen", write_then_interrupt)
+    monkeypatch.setattr(recorder, "write_screen", write_then_interrupt)
     with pytest.raises(RecordingInterrupted) as info:
         record(GAME, 3, tmp_path, max_steps=4, progress=False)
     assert [s["traj_id"] for s in info.value.finished] == [0]
@@ -201,7 +201,7 @@ def test_cli(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
 
 
 def test_expert_and_random_baselines_share_the_protocol() -> None:
-    from lerobot_swinplus.expert import play_expert_episode, play_random_episode
+    from lerobot_swinplus.game.expert import play_expert_episode, play_random_episode
 
     expert = play_expert_episode(seed=1000, max_episode_steps=120)
     random = play_random_episode(seed=1000, max_episode_steps=120)
@@ -214,7 +214,7 @@ def test_expert_and_random_baselines_share_the_protocol() -> None:
 
 
 def test_baselines_in_two_processes_equal_one_in_seed_order() -> None:
-    from lerobot_swinplus.stages import baseline_scores
+    from lerobot_swinplus.jobs.commands import baseline_scores
 
     seeds = [1000, 1001, 1002]
     kwargs = {"max_episode_steps": 300}

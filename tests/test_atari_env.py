@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from dataset_tools.agc_layout import ALE_ACTION_IDS, PAPER_ACTIONS
-from lerobot_swinplus.envs import AtariEnv, AtariEnvConfig, check_action_names, map_action_names
+from lerobot_swinplus.game import AtariEnv, AtariEnvConfig, check_action_names, map_action_names
 
 
 def _inner_action_set(env: AtariEnv) -> list[ale_py.Action]:
@@ -166,7 +166,7 @@ def test_episode_log_records_what_was_pressed_and_seen(tmp_path) -> None:
     TimeLimit cut (outside the env) is saved at the vector env's auto-reset, unseeded episodes not at all."""
     from lerobot.envs.factory import make_env
 
-    from lerobot_swinplus.envs.episode_log import read_episode_logs
+    from lerobot_swinplus.game.episode_log import read_episode_logs
 
     cfg = AtariEnvConfig(max_episode_steps=30, episode_log_dir=str(tmp_path / "log"), snapshot_every=10)
     vec = make_env(cfg, n_envs=2)[cfg.type][0]

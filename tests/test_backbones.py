@@ -10,7 +10,7 @@ import torch
 from lerobot_fixtures import make_config, run_cli
 
 from lerobot_swinplus import SwinPlusConfig, SwinPlusPolicy
-from lerobot_swinplus.backbone_swinplus import SwinPlusBackbone
+from lerobot_swinplus.policy.backbone_swinplus import SwinPlusBackbone
 
 BACKBONES = ["swinplus", "swin", "vit", "dt"]
 
@@ -247,7 +247,7 @@ def test_heldout_contexts_match_lerobot_delta_loading(mspacman_dataset: Path) ->
     from lerobot.datasets.factory import resolve_delta_timestamps
     from lerobot.datasets.feature_utils import get_delta_indices
 
-    from lerobot_swinplus.validation import episode_context_batches
+    from lerobot_swinplus.jobs.validation import episode_context_batches
 
     cfg = make_config("dt", dt_return_horizon=5)
     meta = LeRobotDatasetMetadata("local/mspacman", root=mspacman_dataset)
@@ -276,7 +276,7 @@ def test_heldout_frame_stacks_match_lerobot_delta_loading(mspacman_dataset: Path
     from lerobot.datasets.factory import resolve_delta_timestamps
     from lerobot.datasets.feature_utils import get_delta_indices
 
-    from lerobot_swinplus.validation import episode_context_batches
+    from lerobot_swinplus.jobs.validation import episode_context_batches
 
     cfg = make_config(n_obs_steps=2)
     meta = LeRobotDatasetMetadata("local/mspacman", root=mspacman_dataset)

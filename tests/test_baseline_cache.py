@@ -14,10 +14,10 @@ from pathlib import Path
 
 import pytest
 
-from lerobot_swinplus import baseline_cache as bc
-from lerobot_swinplus import expert as expert_pkg
+from lerobot_swinplus.game import baseline_cache as bc
+from lerobot_swinplus.game import expert as expert_pkg
 
-REBUILD = "python -m lerobot_swinplus.baseline_cache --build"
+REBUILD = "python -m lerobot_swinplus.game.baseline_cache --build"
 MAIN_JOB_SEEDS = range(1000, 1030)
 
 
@@ -70,7 +70,7 @@ def test_the_shipped_table_is_current_and_replays_exactly() -> None:
 def test_the_key_changes_with_every_part_and_only_with_them(tmp_path: Path, monkeypatch) -> None:
     base = bc.key_parts("expert", 1000, {})
     sources, versions = base["sources"], base["versions"]
-    planner = "lerobot_swinplus/expert/planner.py"
+    planner = "lerobot_swinplus/game/expert/planner.py"
     variants = [
         bc.key_parts("random", 1000, {}),
         bc.key_parts("expert", 1001, {}),
@@ -78,7 +78,9 @@ def test_the_key_changes_with_every_part_and_only_with_them(tmp_path: Path, monk
         bc.key_parts("expert", 1000, {"repeat_action_probability": 0.0}),
         bc.key_parts("expert", 1000, {"depth": 2}),
         bc.key_parts("expert", 1000, {}, sources={**sources, planner: "0" * 64}),
-        bc.key_parts("expert", 1000, {}, sources={**sources, "lerobot_swinplus/expert/new.py": "0" * 64}),
+        bc.key_parts(
+            "expert", 1000, {}, sources={**sources, "lerobot_swinplus/game/expert/new.py": "0" * 64}
+        ),
         bc.key_parts("expert", 1000, {}, versions={**versions, "numpy": "9.9.9"}),
         bc.key_parts("expert", 1000, {}, versions={**versions, "ale_py": "0.0.1"}),
     ]
@@ -114,7 +116,7 @@ def test_the_hashed_sources_hold_every_project_module_the_agents_import() -> Non
     """Every project module imported by a hashed file is hashed too (package `__init__`s aside, see
     `SOURCE_PATTERNS`), so no code an episode runs can change without changing the key."""
     root, hashed = bc._code_root(), set(bc.source_files())
-    assert "lerobot_swinplus/expert/planner.py" in hashed and "dataset_tools/agc_layout.py" in hashed
+    assert "lerobot_swinplus/game/expert/planner.py" in hashed and "dataset_tools/agc_layout.py" in hashed
     for name in sorted(hashed):
         package = name.rsplit("/", 1)[0].split("/")
         for node in ast.walk(ast.parse((root / name).read_text())):
@@ -133,7 +135,7 @@ def test_the_hashed_sources_hold_every_project_module_the_agents_import() -> Non
 
 
 def test_a_miss_is_played_once_stored_atomically_then_served(cache: Path, plays, tmp_path: Path) -> None:
-    from lerobot_swinplus.stages import baseline_scores
+    from lerobot_swinplus.jobs.commands import baseline_scores
 
     env = {"max_episode_steps": 40}  # not in the shipped table: a miss
     first = baseline_scores(
@@ -209,8 +211,8 @@ def test_the_evaluate_stage_serves_cached_baselines_and_keeps_their_action_share
     """A second job on the same seeds plays no baseline game, gives lerobot-eval every core, reports
     the same scores and the same expert / random action distribution (from the cache entries: the
     served games have no episode log)."""
-    from lerobot_swinplus import pipeline_stages as ps
-    from lerobot_swinplus.pipeline_job import Job
+    from lerobot_swinplus.jobs.pipeline import evaluate_stages as ps
+    from lerobot_swinplus.jobs.run_folder import Job
 
     threads_given = []
 
@@ -252,7 +254,9 @@ def test_a_build_adds_games_and_drops_stale_ones(cache: Path, plays, tmp_path: P
     env = {"max_episode_steps": 10}
     bc.build_table([1000], env, table, agents=["random"])
     built = json.loads(table.read_text())["entries"]
-    stale_parts = bc.key_parts("random", 1001, env, sources={"lerobot_swinplus/expert/planner.py": "0" * 64})
+    stale_parts = bc.key_parts(
+        "random", 1001, env, sources={"lerobot_swinplus/game/expert/planner.py": "0" * 64}
+    )
     stale = {**built[0], **stale_parts, "key": bc.key_of(stale_parts)}
     table.write_text(json.dumps({"entries": [*built, stale]}))
     bc.build_table([1002], env, table, agents=["random"])

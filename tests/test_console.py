@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from lerobot_swinplus import console
-from lerobot_swinplus.console import Games, Stage, bar_progress, clock, games_progress, train_progress
+from lerobot_swinplus.jobs import console
+from lerobot_swinplus.jobs.console import Games, Stage, bar_progress, clock, games_progress, train_progress
 
 TRAIN_LOG = (
     "Training:  40%|####      | 920/2300 [03:50<05:45,  4.00step/s]"
@@ -123,3 +123,37 @@ def test_games_progress_counts_finished_games_and_their_pace(tmp_path: Path, mon
     with Stage("evaluate", "lerobot-eval", log, games_progress(Games("policy", policy, 40)), stream=out):
         threading.Event().wait(1.5)
     assert any("evaluate: policy games 30/40, eta" in ln for ln in out.getvalue().splitlines()[1:-1])
+
+
+class _Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_stages_side_by_side_on_a_terminal_print_lines_instead_of_redrawing(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """One stage redraws its live line in place; two at once (swinplus-table4's cells) would overwrite
+    each other's, so they print heartbeat lines, each whole on its own line."""
+    monkeypatch.setattr(console, "HEARTBEAT_S", 0.0)
+    log = tmp_path / "train.log"
+    log.write_text(TRAIN_LOG)
+    alone = _Terminal()
+    with Stage("swinplus seed 1: train", "lerobot-train", log, train_progress, stream=alone):
+        threading.Event().wait(1.5)
+    assert "\r\033[K  swinplus seed 1: train: Training 921/2300" in alone.getvalue()
+
+    side = _Terminal()
+    with (
+        Stage("swinplus seed 1: train", "lerobot-train", log, train_progress, stream=side),
+        Stage("dt seed 1: train", "lerobot-train", log, train_progress, stream=side),
+    ):
+        threading.Event().wait(2.5)
+    lines = [ln.replace("\r\033[K", "") for ln in side.getvalue().split("\n") if ln]
+    live = [ln for ln in lines if ": Training 921/2300" in ln]
+    assert any("  swinplus seed 1: train:" in ln for ln in live) and any(
+        "  dt seed 1: train:" in ln for ln in live
+    )
+    # Every live line is a whole printed line (time stamp first), not a redraw left on the screen.
+    assert all(ln[:2].isdigit() and ln[2] == ":" for ln in live)
+    assert sum("done in" in ln for ln in lines) == 2

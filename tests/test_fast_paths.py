@@ -7,8 +7,9 @@ import pytest
 import torch
 from lerobot_fixtures import make_config
 
-from lerobot_swinplus import SwinPlusPolicy, recipes
-from lerobot_swinplus.modeling_swinplus import combine_heads
+from lerobot_swinplus import SwinPlusPolicy
+from lerobot_swinplus.jobs import recipes
+from lerobot_swinplus.policy.modeling_swinplus import combine_heads
 
 # A small Swin+ (same blocks, shifts, masks and heads; fewer pixels and channels) keeps compilation short.
 SMALL = dict(input_size=(72, 78), patch_size=(8, 6), embed_dims=(8, 32), n_obs_steps=2, token_norm="none")

@@ -20,7 +20,7 @@ from lerobot.policies.factory import make_pre_post_processors
 from lerobot_fixtures import run_cli
 
 from lerobot_swinplus import SwinPlusConfig, SwinPlusPolicy
-from lerobot_swinplus.model_card import make_model_card, write_model_card
+from lerobot_swinplus.policy.model_card import make_model_card, write_model_card
 
 BIN = Path(sys.executable).parent
 INTERCEPT = Path(__file__).parent / "hub_intercept"

@@ -15,7 +15,7 @@ from lerobot.policies.factory import get_policy_class, make_policy_config, make_
 from lerobot_fixtures import make_checkpoint, make_config
 
 from lerobot_swinplus import SwinPlusPolicy
-from lerobot_swinplus.envs import AtariEnvConfig
+from lerobot_swinplus.game import AtariEnvConfig
 
 
 def test_get_policy_and_config_classes() -> None:

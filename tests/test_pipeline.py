@@ -13,9 +13,9 @@ from pathlib import Path
 
 import pytest
 
-from lerobot_swinplus.pipeline_stages import round_trajectories
-from lerobot_swinplus.recipes import SCALES, Recipe, steps_for
-from lerobot_swinplus.stages import parse_train_log, train_command
+from lerobot_swinplus.jobs.commands import parse_train_log, train_command
+from lerobot_swinplus.jobs.pipeline.record_stages import round_trajectories
+from lerobot_swinplus.jobs.recipes import SCALES, Recipe, steps_for
 
 BIN = Path(sys.executable).parent
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 from agc_fixtures import make_agc_root
 
-from lerobot_swinplus.pipeline import main
+from lerobot_swinplus.jobs.pipeline.cli import main
 
 
 @pytest.mark.parametrize(

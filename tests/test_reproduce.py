@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lerobot_swinplus import reproduce, table4_claims
+from lerobot_swinplus.jobs.table4 import cells as table4_cells
+from lerobot_swinplus.jobs.table4 import claims, cli, results
 
 
 def cell(backbone: str, seed: int, acc: float, scores: list[float]) -> dict:
@@ -30,7 +31,7 @@ def table(accs: dict[str, list[float]], means: dict[str, float], noise: float) -
     rng = np.random.default_rng(0)
     pattern = rng.normal(0, 100, size=30)
     cells = []
-    for b in reproduce.BACKBONES:
+    for b in table4_cells.BACKBONES:
         jitter = rng.normal(0, noise, size=30)
         for i in range(3):
             block = slice(10 * i, 10 * i + 10)
@@ -48,13 +49,13 @@ PAPER_MEANS = {"swinplus": 286.0, "swin": 60.0, "vit": 227.0, "dt": 251.0}
 
 
 def verdicts(cells: list[dict]) -> list[str]:
-    summary = {b: table4_claims.summarise(cells, b) for b in reproduce.BACKBONES}
-    return [line.split("**")[1] for line in table4_claims.comparisons(summary, cells)]
+    summary = {b: claims.summarise(cells, b) for b in table4_cells.BACKBONES}
+    return [line.split("**")[1] for line in claims.comparisons(summary, cells)]
 
 
 def test_summary_is_over_seeds() -> None:
     cells = [cell("vit", 1, 0.5, [100, 300]), cell("vit", 2, 0.7, [50, 50])]
-    s = table4_claims.summarise(cells, "vit")
+    s = claims.summarise(cells, "vit")
     assert s["acc_mean"] == pytest.approx(0.6) and s["acc_std"] == pytest.approx(0.1)
     assert s["best"] == 300 and s["seed_means"] == [200, 50]
     assert s["avg_mean"] == pytest.approx(125) and s["avg_std"] == pytest.approx(75) and s["episodes"] == 4
@@ -62,7 +63,7 @@ def test_summary_is_over_seeds() -> None:
 
 def test_paired_difference_pairs_the_same_game_seeds() -> None:
     cells = [cell("swin", 1, 0.5, [100, 300, 200]), cell("vit", 1, 0.5, [90, 280, 160])]
-    d, se, n = table4_claims.paired_score_difference(cells, "swin", "vit")
+    d, se, n = claims.paired_score_difference(cells, "swin", "vit")
     assert n == 3 and d == pytest.approx(70 / 3)
     assert se == pytest.approx(np.std([10, 20, 40], ddof=1) / np.sqrt(3))
 
@@ -76,10 +77,10 @@ def test_claims_follow_the_figures() -> None:
 
 def test_differences_inside_the_noise_and_ties_are_not_called() -> None:
     # Swin+ 10 points above the others per game with 300 points of per-game noise: not separated.
-    near = {b: 250.0 for b in reproduce.BACKBONES} | {"swinplus": 260.0}
+    near = {b: 250.0 for b in table4_cells.BACKBONES} | {"swinplus": 260.0}
     lines = verdicts(table(PAPER_ACCS, near, noise=300))
     assert lines[2] == "not separated" and lines[3] == "not separated"
-    tied = [cell(b, i, 0.4, [60.0] * 10) for b in reproduce.BACKBONES for i in (1, 2, 3)]
+    tied = [cell(b, i, 0.4, [60.0] * 10) for b in table4_cells.BACKBONES for i in (1, 2, 3)]
     assert verdicts(tied) == ["not separated"] * 5
 
 
@@ -89,22 +90,22 @@ def test_backbones_that_never_change_score_are_named() -> None:
         if c["backbone"] in ("vit", "dt"):
             c["scores"] = [60.0] * len(c["scores"])
         c["curves"] = [{"step": 1, "loss_h0": 1.2, "loss_h1": 1.4}]
-    (text,) = [line for line in reproduce._stuck_backbones(cells) if line]
+    (text,) = [line for line in results._stuck_backbones(cells) if line]
     assert text.startswith("`vit`, `dt` scored exactly 60 in every game of every seed")
     assert "swinplus 1.30, swin 1.30, vit 1.30, dt 1.30" in text
-    assert reproduce._stuck_backbones(table(PAPER_ACCS, PAPER_MEANS, noise=5)) == []
+    assert results._stuck_backbones(table(PAPER_ACCS, PAPER_MEANS, noise=5)) == []
 
 
 def test_expert_reference_taken_from_a_main_job_report(tmp_path: Path) -> None:
     report = tmp_path / "report.json"
     report.write_text(json.dumps({"per_episode": {"seeds": [1000, 1001, 1002], "expert": [5.0, 6.0, 7.0]}}))
-    assert reproduce._reference_expert(report, [1001, 1002]) == [6.0, 7.0]
-    with pytest.raises(SystemExit, match="no expert scores"):
-        reproduce._reference_expert(report, [1002, 1003])
+    assert table4_cells.reference_expert(report, [1001, 1002]) == [6.0, 7.0]
+    with pytest.raises(ValueError, match=r"no expert score for seed\(s\) \[1003\]"):
+        table4_cells.reference_expert(report, [1002, 1003])
 
 
 def test_results_page_has_the_table4_layout(tmp_path: Path) -> None:
-    cells = [cell(b, s, 0.4, [60.0, 60.0]) for b in reproduce.BACKBONES for s in (1, 2, 3)]
+    cells = [cell(b, s, 0.4, [60.0, 60.0]) for b in table4_cells.BACKBONES for s in (1, 2, 3)]
     info = {
         "command": "swinplus-table4",
         "machine": "m",
@@ -123,10 +124,10 @@ def test_results_page_has_the_table4_layout(tmp_path: Path) -> None:
         "reference": {n: {"n": 2, "max": 9, "mean": 5, "std": 1} for n in ("random", "expert")},
         "reference_scores": {"random": [4.0, 6.0], "expert": [4.0, 6.0]},
     }
-    reproduce.render(info, tmp_path, None)
+    results.render(info, tmp_path, None)
     text = (tmp_path / "results.md").read_text()
-    for b in reproduce.BACKBONES:
-        assert reproduce.LABELS[b] in text
+    for b in table4_cells.BACKBONES:
+        assert results.LABELS[b] in text
     assert "| 86.4 % | 1700 | 286 |" in text  # the paper's row beside ours
     assert "random agent (reference" in text and "expert agent (reference" in text
     assert "scored exactly 60 in every episode" in text  # ties are called ties
@@ -141,36 +142,36 @@ def test_repeat_fraction_counts_within_episodes(mspacman_dataset: Path) -> None:
     e = [int(ds.hf_dataset[i]["episode_index"]) for i in range(len(ds))]
     pairs = [(a[i], a[i - 1]) for i in range(1, len(a)) if e[i] == e[i - 1] and e[i] in (0, 1)]
     expected = sum(x == y for x, y in pairs) / len(pairs)
-    assert reproduce.repeat_fraction(mspacman_dataset, [0, 1]) == pytest.approx(expected)
+    assert table4_cells.repeat_fraction(mspacman_dataset, [0, 1]) == pytest.approx(expected)
 
 
 def test_cells_train_with_the_playing_flags_each_backbone_accepts() -> None:
-    from lerobot_swinplus.configuration_swinplus import SwinPlusConfig
+    from lerobot_swinplus.policy.configuration_swinplus import SwinPlusConfig
 
-    for backbone in reproduce.BACKBONES:
-        args = reproduce.policy_args("playing", backbone)
+    for backbone in table4_cells.BACKBONES:
+        args = table4_cells.policy_args("playing", backbone)
         assert args[0] == f"--policy.backbone={backbone}" and "--policy.dropout=0.1" in args
         # Every flag must be one the config takes for that backbone (ViT / DT refuse token_norm=none).
         fields = dict(a.removeprefix("--policy.").split("=", 1) for a in args)
         fields = {k: int(v) if v.isdigit() else float(v) if k == "dropout" else v for k, v in fields.items()}
         SwinPlusConfig(**fields)
-    assert "--policy.token_norm=none" in reproduce.policy_args("playing", "swin")
-    assert "--policy.n_obs_steps=2" in reproduce.policy_args("playing", "vit")
-    assert not any("n_obs_steps" in a for a in reproduce.policy_args("playing", "dt"))
-    assert reproduce.policy_args("paper", "vit") == ("--policy.backbone=vit",)
+    assert "--policy.token_norm=none" in table4_cells.policy_args("playing", "swin")
+    assert "--policy.n_obs_steps=2" in table4_cells.policy_args("playing", "vit")
+    assert not any("n_obs_steps" in a for a in table4_cells.policy_args("playing", "dt"))
+    assert table4_cells.policy_args("paper", "vit") == ("--policy.backbone=vit",)
 
 
 def test_each_backbone_plays_every_game_seed_once_over_its_training_seeds() -> None:
-    blocks = [reproduce.cell_game_seeds(1000, 10, i, "spread") for i in range(3)]
+    blocks = [table4_cells.cell_game_seeds(1000, 10, i, "spread") for i in range(3)]
     assert sorted(g for b in blocks for g in b) == list(range(1000, 1030))
     assert blocks[1] == list(range(1010, 1020))
-    assert reproduce.cell_game_seeds(1000, 10, 2, "same") == list(range(1000, 1010))
+    assert table4_cells.cell_game_seeds(1000, 10, 2, "same") == list(range(1000, 1010))
     with pytest.raises(ValueError, match="game_seeds"):
-        reproduce.cell_game_seeds(1000, 10, 0, "mixed")
+        table4_cells.cell_game_seeds(1000, 10, 0, "mixed")
 
 
 def test_cells_start_longest_first_and_every_cell_runs_once() -> None:
-    jobs = reproduce.job_order(["swinplus", "swin", "vit", "dt"], [1, 2, 3])
+    jobs = table4_cells.job_order(["swinplus", "swin", "vit", "dt"], [1, 2, 3])
     assert sorted(jobs) == sorted((b, s) for b in ("swinplus", "swin", "vit", "dt") for s in (1, 2, 3))
     assert [b for b, _ in jobs[:6]] == ["dt"] * 3 + ["vit"] * 3
     assert [s for b, s in jobs if b == "swin"] == [1, 2, 3]
@@ -189,23 +190,49 @@ def test_an_interrupted_table_resumes_from_its_finished_cells(mspacman_dataset: 
         ]
 
     argv = table4()
-    reproduce.main(argv)
+    cli.main(argv)
     run_dir = out / "swinplus" / "seed1"
-    cell_file = run_dir / reproduce.CELL_FILE
+    cell_file = run_dir / table4_cells.CELL_FILE
     weights = run_dir / "train" / "checkpoints" / "last" / "pretrained_model" / "model.safetensors"
     cell = json.loads(cell_file.read_text())
-    assert cell["policy_args"] == list(reproduce.policy_args("playing", "swinplus"))
+    assert cell["policy_args"] == list(table4_cells.policy_args("playing", "swinplus"))
     assert cell["game_seeds"] == [1000] and len(cell["scores"]) == 1
     stamp = weights.stat().st_mtime_ns
 
-    reproduce.main([*argv, "--resume"])
+    cli.main([*argv, "--resume"])
     assert weights.stat().st_mtime_ns == stamp  # kept, not retrained
 
     with pytest.raises(SystemExit, match=r"--steps \(was 2, now 3\)"):
-        reproduce.main([*table4(steps=3), "--resume"])
+        cli.main([*table4(steps=3), "--resume"])
 
     cell_file.unlink()  # as if interrupted after training: the cell is done again
-    reproduce.main([*argv, "--resume"])
+    cli.main([*argv, "--resume"])
     assert cell_file.is_file() and weights.stat().st_mtime_ns != stamp
     with pytest.raises(SystemExit, match="not empty"):
-        reproduce.main(argv)
+        cli.main(argv)
+
+
+def test_every_input_is_checked_before_the_output_is_touched(mspacman_dataset: Path, tmp_path: Path) -> None:
+    """A typo ends the run at once, with one line naming the flag, and `--overwrite` has not yet
+    deleted the previous table; a wrong reference report is found before any cell trains."""
+    out = tmp_path / "t4"
+    out.mkdir()
+    (out / "results.md").write_text("the previous table\n")
+    report = tmp_path / "report.json"
+    report.write_text(json.dumps({"per_episode": {"seeds": [1000, 1001], "expert": [5.0, 6.0]}}))
+    base = ["--output", str(out), "--overwrite", "--backbones", "swinplus", "--seeds", "1", "--steps", "2"]
+    data = ["--dataset.root", str(mspacman_dataset)]
+    for argv, said in (
+        (["--dataset.root", str(tmp_path / "nodata"), *base], "nodata is not a LeRobot dataset"),
+        (["--agc-root", str(tmp_path / "noagc"), *base], "noagc is not an AGC release"),
+        ([*data, *base, "--reference-report", str(tmp_path / "typo.json")], "--reference-report"),
+        ([*data, *base, "--reference-report", str(report)], r"no expert score for seed\(s\) \[1002,"),
+        ([*data, *base[:-4], "--seeds", "1,x", "--steps", "2"], "--seeds must be integers"),
+        ([*data, *base, "--backbones", "swinplus,resnet"], r"unknown backbone\(s\) \['resnet'\]"),
+        ([*data, *base, "--resume"], "--resume and --overwrite exclude each other"),
+    ):
+        with pytest.raises(SystemExit, match=said):
+            cli.main(argv)
+        assert sorted(p.name for p in out.iterdir()) == ["results.md"], argv
+    with pytest.raises(SystemExit, match="results.json does not exist"):
+        cli.main(["--output", str(tmp_path / "empty"), "--render-only"])

@@ -5,9 +5,9 @@ from __future__ import annotations
 import pytest
 import torch
 
-from lerobot_swinplus import backbone_swinplus
-from lerobot_swinplus.backbone_swinplus import SwinPlusBackbone, SwinPlusBlock, block_modes
-from lerobot_swinplus.swin_ops import (
+from lerobot_swinplus.policy import backbone_swinplus
+from lerobot_swinplus.policy.backbone_swinplus import SwinPlusBackbone, SwinPlusBlock, block_modes
+from lerobot_swinplus.policy.swin_ops import (
     build_attention_mask,
     pad_grid,
     padded_size,
@@ -192,7 +192,7 @@ def test_fused_attention_matches_explicit() -> None:
 def test_eval_bias_cache_follows_the_parameters() -> None:
     """The cached bias + mask (no-grad path) equals the computed one, and a changed bias table
     (load_state_dict, an optimiser step) is picked up at the next call."""
-    from lerobot_swinplus.backbone_swinplus import SwinPlusBlock
+    from lerobot_swinplus.policy.backbone_swinplus import SwinPlusBlock
 
     torch.manual_seed(0)
     block = SwinPlusBlock(32, 4, (14, 18), 3, 2, "shift").eval()

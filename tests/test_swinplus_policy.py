@@ -12,7 +12,7 @@ from lerobot.policies.factory import make_policy, make_pre_post_processors
 from lerobot_fixtures import ACTIONS, make_config
 
 from lerobot_swinplus import SwinPlusConfig, SwinPlusPolicy
-from lerobot_swinplus.processor_swinplus import SwinPlusPreprocessorStep
+from lerobot_swinplus.policy.processor_swinplus import SwinPlusPreprocessorStep
 
 
 @pytest.mark.parametrize(
@@ -264,7 +264,7 @@ def test_action_lead_trains_on_the_next_press_and_drops_episode_ends(mspacman_da
 
 def test_cpu_resize_matches_torch_interpolate() -> None:
     """The OpenCV resize used on the CPU samples the same points as `F.interpolate`."""
-    from lerobot_swinplus.processor_swinplus import resize_bilinear
+    from lerobot_swinplus.policy.processor_swinplus import resize_bilinear
 
     x = torch.rand(5, 3, 210, 160) - 0.5
     ours = resize_bilinear(x, (252, 234))
@@ -276,7 +276,7 @@ def test_cpu_resize_matches_torch_interpolate() -> None:
 def test_dynamic_objects_equals_subtract_resize_normalise() -> None:
     """The preprocessor's one-pass CPU path (normalise at the source size, then resize) equals Eq. 1
     in the paper's order through `F.interpolate`."""
-    from lerobot_swinplus.processor_swinplus import dynamic_objects
+    from lerobot_swinplus.policy.processor_swinplus import dynamic_objects
 
     torch.manual_seed(0)
     frames, background = torch.rand(6, 3, 210, 160), torch.rand(3, 210, 160)

@@ -25,7 +25,7 @@ from lerobot.utils.constants import ACTION, OBS_IMAGE
 
 from dataset_tools.agc_layout import PAPER_ACTIONS, SCREEN_HEIGHT, SCREEN_WIDTH
 
-from .atari_env import ALE_MAX_FRAMES, DEFAULT_FPS, register_atari_envs
+from .atari_env import ALE_MAX_FRAMES, DEFAULT_FPS, DEFAULT_FRAMESKIP, register_atari_envs
 
 logger = logging.getLogger(__name__)
 
@@ -52,7 +52,7 @@ class AtariEnvConfig(EnvConfig):
     task: str | None = "MsPacman-v5"
     fps: int = DEFAULT_FPS
     max_episode_steps: int | None = None
-    frameskip: int = 4
+    frameskip: int = DEFAULT_FRAMESKIP
     repeat_action_probability: float = 0.25
     full_action_space: bool = False
     max_num_frames_per_episode: int = ALE_MAX_FRAMES

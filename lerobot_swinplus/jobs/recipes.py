@@ -144,7 +144,8 @@ SCALES = {
         dagger_steps=900,
     ),
     "long": Recipe(
-        "the same recipe with a 2-hour budget: four times the demonstrations, 7x the steps, no DAgger round",
+        "the same recipe with a budget of <= 2 h (measured 93 min on 2 CPU cores): four times the "
+        "demonstrations, 7x the steps, no DAgger round",
         episodes=128,
         epochs=1.0,
         steps=16000,  # ~1.2 epochs of the ~216,000 frames; 72 min at the ~3.7 steps/s measured

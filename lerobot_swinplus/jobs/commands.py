@@ -21,13 +21,30 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from . import baseline_cache
+from dataset_tools.agc_layout import AGC_FPS
+
+from ..game import baseline_cache
+from ..game.atari_env import DEFAULT_FRAMESKIP
+from ..game.baseline_cache import quiet_emulator
+from .console import shown
 
 logger = logging.getLogger("swinplus")
 
+# The jobs train and play Ms. Pac-Man: the only game with an expert, an env task and cached baselines.
+GAME = "mspacman"
 REPO_ID = "local/mspacman"
 # Processes for the expert's baseline games when nothing else runs (swinplus-table4's references).
 BASELINE_WORKERS = 2
+
+
+def spacing_args(agc_release: bool) -> list[str]:
+    """agc-to-lerobot's flags that make one dataset frame one env decision (DEFAULT_FRAMESKIP
+    emulator frames), so that `n_obs_steps` pairs frames as far apart in training as lerobot-eval's
+    env does in play. An AGC release holds every 60 Hz emulator frame: keep every 4th
+    (`--stride 4`, 15 fps). `agc-record` already writes one row per decision: keep them all at 15 fps."""
+    if agc_release:
+        return ["--stride", str(DEFAULT_FRAMESKIP)]
+    return ["--fps", str(AGC_FPS // DEFAULT_FRAMESKIP)]
 
 
 def bin_path(name: str) -> str:
@@ -81,7 +98,7 @@ def finish(proc: subprocess.Popen, log_file: Path) -> str:
     text = log_file.read_text()
     if code != 0:
         raise SystemExit(
-            f"{Path(proc.args[0]).name} failed (exit {code}); the last lines of {log_file}:\n{log_tail(text)}"
+            f"{Path(proc.args[0]).name} failed (exit {code}); the last lines of {shown(log_file)}:\n{log_tail(text)}"
         )
     return text
 
@@ -218,13 +235,6 @@ def score_stats(scores: list[float]) -> dict[str, float]:
         "max": float(a.max()),
         "n": len(a),
     }
-
-
-def quiet_emulator() -> None:
-    """No emulator banner per baseline episode (ALE prints one for every env it makes)."""
-    import ale_py
-
-    ale_py.ALEInterface.setLoggerMode(ale_py.LoggerMode.Error)
 
 
 def baseline_scores(

@@ -21,7 +21,7 @@ import numpy as np
 
 from dataset_tools.agc_layout import PAPER_ACTIONS
 
-from ..envs.atari_env import AtariEnv
+from ..atari_env import AtariEnv
 from .planner import DEFAULT_DANGER_RADIUS, DEFAULT_DEPTH, DEFAULT_SHALLOW_DEPTH, LookaheadPlanner
 
 EXPERT, NOISE, POLICY, RANDOM = "expert", "noise", "policy", "random"

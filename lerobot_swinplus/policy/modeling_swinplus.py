@@ -22,63 +22,12 @@ from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import ACTION
 from torch import Tensor, nn
 
-from .backbone_dt import DecisionTransformerBackbone
-from .backbone_swinplus import SwinPlusBackbone, token_norm
-from .backbone_vit import ViTBackbone
+from .backbone_swinplus import token_norm
+from .backbones import make_backbone
 from .configuration_swinplus import SwinPlusConfig
+from .model_card import make_model_card
 
 REWARD = "next.reward"
-
-
-def make_backbone(config: SwinPlusConfig) -> nn.Module:
-    """The backbone named by `config.backbone`; each exposes `out_dims` and `out_grids` per block."""
-    # The image backbones see `n_obs_steps` frames stacked along the channels.
-    channels = config.in_channels * (config.n_obs_steps if config.backbone != "dt" else 1)
-    common = dict(in_channels=channels, input_size=config.input_size, patch_size=config.patch_size)
-    swin = dict(
-        embed_dims=config.embed_dims,
-        depths=config.depths,
-        num_heads=config.num_heads,
-        window=config.window_size,
-        mlp_ratio=config.mlp_ratio,
-        attn_dropout=config.attn_dropout,
-        mask_value=config.mask_value,
-        norm=config.token_norm,
-    )
-    if config.backbone == "swinplus":
-        return SwinPlusBackbone(**common, **swin, shift=config.effective_shift)
-    if config.backbone == "swin":
-        # Standard Swin: shift floor(W/2), no padding mask (the padded grid is attended as real
-        # tokens), linear patch embedding, W-MSA / SW-MSA with reverse.
-        return SwinPlusBackbone(
-            **common,
-            **swin,
-            shift=max(config.window_size // 2, 1),
-            use_padding_mask=False,
-            block_order="swin",
-            patch_embedding="linear",
-        )
-    depth = config.num_block_outputs
-    if config.backbone == "vit":
-        return ViTBackbone(
-            **common,
-            dim=config.vit_dim,
-            depth=depth,
-            num_heads=config.vit_heads,
-            mlp_ratio=config.mlp_ratio,
-            attn_dropout=config.attn_dropout,
-        )
-    return DecisionTransformerBackbone(
-        **common,
-        frame_dim=config.embed_dims[0],
-        dim=config.dt_dim,
-        depth=depth,
-        num_heads=config.dt_heads,
-        context=config.dt_context,
-        num_actions=config.num_classes,
-        mlp_ratio=config.mlp_ratio,
-        attn_dropout=config.attn_dropout,
-    )
 
 
 class ActionHead(nn.Module):
@@ -184,8 +133,6 @@ class SwinPlusPolicy(PreTrainedPolicy):
         dataset_meta: Any = None,
     ) -> Any:
         """The card `push_model_to_hub` writes (lerobot's template knows nothing of this policy)."""
-        from .model_card import make_model_card
-
         steps = getattr(cfg, "steps", None)
         return make_model_card(
             self.config, dataset_repo_id, {"steps": steps} if steps else None, license=license

@@ -2,8 +2,9 @@
 file), a live progress line read from the stage's log (training step, loss, ETA; a progress bar's
 count) and a line when it ends (elapsed time and its key figure).
 
-On a terminal the live line is redrawn in place every second; into a file or a pipe it is printed
-every `HEARTBEAT_S` seconds, so no half minute passes without a line either way.
+On a terminal the live line is redrawn in place every second; into a file or a pipe, or while
+several stages run at once (swinplus-table4's cells side by side, whose redraws would overwrite each
+other), it is printed every `HEARTBEAT_S` seconds, so no half minute passes without a line either way.
 """
 
 from __future__ import annotations
@@ -128,7 +129,8 @@ def _games_line(g: Games, elapsed: float, t: float, step: str | None) -> str:
 
 
 class Stage:
-    """One stage on the console: `with Stage(...) as st: ...; st.done("figure")`.
+    """One stage on the console: `with Stage(...) as st: ...; st.done("figure")`. Stages may run in
+    threads side by side; each prints its own start, heartbeat and end lines.
 
     Args:
         name: what the stage is called in the lines (`train round 0`).
@@ -136,6 +138,9 @@ class Stage:
         log_file: where its full output goes (named on the start line), also what `progress` reads.
         progress: turns the tail of the log into the live line, or None (elapsed time only).
     """
+
+    _running = 0
+    _lock = threading.Lock()
 
     def __init__(
         self,
@@ -156,6 +161,8 @@ class Stage:
     def __enter__(self) -> Stage:
         log = f" (log: {shown(self.log_file)})" if self.log_file else ""
         self._print(f"> {self.name}: {self.what}{log}")
+        with Stage._lock:
+            Stage._running += 1
         self.t0 = time.perf_counter()
         self._thread = threading.Thread(target=self._watch, daemon=True)
         self._thread.start()
@@ -169,9 +176,9 @@ class Stage:
         self._stop.set()
         if self._thread is not None:
             self._thread.join()
+        with Stage._lock:
+            Stage._running -= 1
         elapsed = clock(time.perf_counter() - self.t0)
-        if self.tty:
-            self.stream.write("\r\033[K")
         if exc_type is None:
             self._print(f"= {self.name} done in {elapsed}" + (f": {self._summary}" if self._summary else ""))
         elif exc_type is KeyboardInterrupt:
@@ -197,7 +204,7 @@ class Stage:
     def _watch(self) -> None:
         last = time.perf_counter()
         while not self._stop.wait(1.0):
-            if self.tty:
+            if self.tty and Stage._running == 1:
                 self.stream.write("\r\033[K" + self._live()[:200])
                 self.stream.flush()
             elif time.perf_counter() - last >= HEARTBEAT_S:
@@ -205,5 +212,7 @@ class Stage:
                 last = time.perf_counter()
 
     def _print(self, line: str) -> None:
-        self.stream.write(f"{time.strftime('%H:%M:%S')} {line}\n")
-        self.stream.flush()
+        # Clear a redrawn live line first, so a printed line never lands on its tail.
+        with Stage._lock:
+            self.stream.write(("\r\033[K" if self.tty else "") + f"{time.strftime('%H:%M:%S')} {line}\n")
+            self.stream.flush()

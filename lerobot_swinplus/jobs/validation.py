@@ -3,7 +3,7 @@
 Uses lerobot-train's own split rule (`--dataset.eval_split`): the last ceil(n * split) episodes of
 each task are held out. Run on a checkpoint:
 
-    python -m lerobot_swinplus.validation CKPT/pretrained_model --dataset.root DIR --eval-split 0.1
+    python -m lerobot_swinplus.jobs.validation CKPT/pretrained_model --dataset.root DIR --eval-split 0.1
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from lerobot.policies.factory import make_pre_post_processors
 from torch import Tensor
 from tqdm import tqdm
 
-from .modeling_swinplus import SwinPlusPolicy, combine_heads
+from ..policy.modeling_swinplus import SwinPlusPolicy, combine_heads
 
 
 def heldout_episodes(meta: LeRobotDatasetMetadata, eval_split: float) -> list[int]:
@@ -125,7 +125,9 @@ def head_accuracies(
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+        prog="python -m lerobot_swinplus.jobs.validation",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("checkpoint", type=Path, help="a pretrained_model folder")
     parser.add_argument("--dataset.root", dest="root", type=Path, required=True)
@@ -133,6 +135,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--eval-split", type=float, default=0.1)
     parser.add_argument("--output", type=Path, help="write the figures as JSON here")
     args = parser.parse_args(argv)
+    if not (args.checkpoint / "config.json").is_file():
+        parser.error(f"{args.checkpoint} is not a pretrained_model folder (no config.json)")
+    if not (args.root / "meta" / "info.json").is_file():
+        parser.error(f"--dataset.root {args.root} is not a LeRobot dataset (no meta/info.json)")
+    if not 0.0 < args.eval_split <= 1.0:
+        parser.error(f"--eval-split must be in (0, 1], got {args.eval_split}")
     meta = LeRobotDatasetMetadata(args.repo_id, root=args.root)
     result = head_accuracies(
         args.checkpoint, args.repo_id, args.root, heldout_episodes(meta, args.eval_split)

@@ -1,8 +1,8 @@
 """The main job: expert demonstrations -> LeRobot dataset -> lerobot-train -> DAgger rounds ->
 lerobot-eval -> report.
 
-    swinplus-pipeline --output runs/main                  # default recipe, ~20 min on 2 CPU cores
-    swinplus-pipeline --output runs/long --scale long     # the longer budget, ~1.5 h
+    swinplus-pipeline --output runs/main                  # default recipe, ~17 min on 2 CPU cores
+    swinplus-pipeline --output runs/long --scale long     # the longer budget, ~1.5 h (<= 2 h)
     swinplus-pipeline --output runs/paper --scale paper   # Table 3: one frame, 9,216 frames, 100 epochs
     swinplus-pipeline --output runs/agc --agc-root AGC    # the real AGC release instead of recording
     swinplus-pipeline --output runs/main --resume         # continue an interrupted run
@@ -17,7 +17,7 @@ when it starts and ends, with a live progress line read from its log meanwhile:
 4. DAgger rounds (`--dagger-rounds N`): `agc-record --policy <latest checkpoint> --beta B` appends
    episodes the policy plays, labelled by the expert; the whole root is converted again and training
    continues from the latest checkpoint (`lerobot-train --policy.path`);
-5. held-out accuracy of every head on the held-out episode (`python -m lerobot_swinplus.validation`);
+5. held-out accuracy of every head on the held-out episode (`python -m lerobot_swinplus.jobs.validation`);
 6. play: `lerobot-eval --env.type=atari` on seeds 1000.. and, on the other core meanwhile, the random
    agent and the expert on the same seeds, unless the baseline cache holds their games (`baseline_cache`:
    then lerobot-eval gets every core); every env logs the episodes it plays (`--env.episode_log_dir`);
@@ -39,22 +39,17 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
+from dataset_tools.agc_errors import AgcError
+from dataset_tools.agc_to_lerobot import available_trajectories
 from dataset_tools.cli_signals import signals_raise_keyboard_interrupt
 
-from .console import Stage, shown
-from .pipeline_job import STATE_FILE, Job, changed_flags, flag_values
-from .pipeline_stages import (
-    GAME,
-    behaviour_cloning_stage,
-    dagger_round_stage,
-    evaluate_stage,
-    heldout_stage,
-    report_stage,
-    score_table,
-    watch_stage,
-)
-from .recipes import SCALES, Recipe, merge_policy_args
-from .stages import stop_all
+from ..commands import GAME, stop_all
+from ..console import Stage, shown
+from ..recipes import SCALES, Recipe, merge_policy_args
+from ..run_folder import STATE_FILE, Job, changed_flags, flag_values
+from .evaluate_stages import evaluate_stage, watch_stage
+from .report_stage import report_stage, score_table
+from .train_stages import behaviour_cloning_stage, dagger_round_stage, heldout_stage
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -175,9 +170,6 @@ def check_args(args: argparse.Namespace) -> None:
     if args.resume and args.overwrite:
         raise _fail("--resume and --overwrite exclude each other")
     if args.agc_root:
-        from dataset_tools.agc_errors import AgcError
-        from dataset_tools.agc_to_lerobot import available_trajectories
-
         if args.dagger_rounds:
             raise _fail("--dagger-rounds needs recorded demonstrations, not --agc-root")
         try:
@@ -212,7 +204,9 @@ def prepare(args: argparse.Namespace) -> Job:
     job = Job(out, recipe, args)
     if args.resume:
         if not (out / STATE_FILE).is_file():
-            raise _fail(f"--resume: {out} holds no {STATE_FILE}, nothing to resume (run without --resume)")
+            raise _fail(
+                f"--resume: {shown(out)} holds no {STATE_FILE}, nothing to resume (run without --resume)"
+            )
         differ = changed_flags(job.load(), flag_values(args))
         if differ:
             raise _fail("--resume: flags differ from the interrupted run's: " + "; ".join(differ))
@@ -220,7 +214,9 @@ def prepare(args: argparse.Namespace) -> Job:
         return job
     if out.exists() and any(out.iterdir()):
         if not args.overwrite:
-            raise _fail(f"{out} is not empty (pass --overwrite to replace it, or --resume to continue it)")
+            raise _fail(
+                f"{shown(out)} is not empty (pass --overwrite to replace it, or --resume to continue it)"
+            )
         shutil.rmtree(out)
     job.logs.mkdir(parents=True)
     job.save()

@@ -76,7 +76,8 @@ class SwinPlusConfig(PreTrainedConfig):
         shift_size: cyclic shift in tokens; None = ceil(window_size / 2) as the paper argues
             (a shift of floor(W/2) would reproduce the original grouping after two blocks).
         mlp_ratio: hidden width of each block's MLP relative to the stage dim.
-        dropout: dropout in the Action model heads and after attention/MLP projections.
+        dropout: dropout inside each Action model head, on its flattened tokens and on its hidden
+            layer; the backbones have no dropout of their own besides `attn_dropout`.
         attn_dropout: dropout on attention weights.
         mask_value: additive mask for padded keys and for keys from other shift regions (Eq. 4-5).
         head_hidden_dim: hidden width of each Action model MLP head.

@@ -30,11 +30,12 @@ from .episode_log import EpisodeLog
 gym.register_envs(ale_py)
 
 GYM_NAMESPACE = "gym_atari"
-ENTRY_POINT = "lerobot_swinplus.envs.atari_env:AtariEnv"
+ENTRY_POINT = "lerobot_swinplus.game.atari_env:AtariEnv"
 # ALE v5 caps an episode at 108,000 emulator frames (30 minutes of play at 60 Hz).
 ALE_MAX_FRAMES = 108_000
-# 60 Hz emulator / frameskip 4: one decision = one rendered frame of an eval video.
-DEFAULT_FPS = 15
+# Emulator frames per decision (ALE v5), and 60 Hz / frameskip: one decision = one frame of an eval video.
+DEFAULT_FRAMESKIP = 4
+DEFAULT_FPS = 60 // DEFAULT_FRAMESKIP
 
 
 class AtariEnv(gym.Env):
@@ -53,7 +54,7 @@ class AtariEnv(gym.Env):
         self,
         task: str = "MsPacman-v5",
         action_names: Sequence[str] = PAPER_ACTIONS,
-        frameskip: int = 4,
+        frameskip: int = DEFAULT_FRAMESKIP,
         repeat_action_probability: float = 0.25,
         full_action_space: bool = False,
         max_num_frames_per_episode: int = ALE_MAX_FRAMES,
@@ -209,7 +210,9 @@ def ale_task_names() -> list[str]:
     return sorted(env_id.removeprefix("ALE/") for env_id in gym.registry if env_id.startswith("ALE/"))
 
 
-def register_atari_envs(max_num_frames_per_episode: int = ALE_MAX_FRAMES, frameskip: int = 4) -> None:
+def register_atari_envs(
+    max_num_frames_per_episode: int = ALE_MAX_FRAMES, frameskip: int = DEFAULT_FRAMESKIP
+) -> None:
     """Register `gym_atari/<task>` for every ALE task (idempotent).
 
     Registration must happen at import time: AsyncVectorEnv workers rebuild envs by id in fresh

@@ -16,7 +16,7 @@ import torch
 from lerobot.envs.utils import preprocess_observation
 from lerobot.policies.factory import make_pre_post_processors
 
-from .modeling_swinplus import SwinPlusPolicy
+from ..policy.modeling_swinplus import SwinPlusPolicy
 
 
 class PolicyPlayer:

@@ -14,7 +14,7 @@ Its score is therefore a function of its key, and of nothing else:
   RNGs) and opencv (the expert reads the maze with it).
 
 A score is looked up in two layers, in this order: the table shipped in the package
-(`baselines/mspacman_v5.json`, rebuilt with `python -m lerobot_swinplus.baseline_cache --build`), then
+(`baselines/mspacman_v5.json`, rebuilt with `python -m lerobot_swinplus.game.baseline_cache --build`), then
 the user cache, one JSON file per game in `$SWINPLUS_BASELINE_CACHE`, else
 `$XDG_CACHE_HOME/lerobot_swinplus/baselines`, else `~/.cache/lerobot_swinplus/baselines`. A miss plays
 the game and writes it to the user cache. Every entry keeps its key's parts beside what was measured
@@ -44,6 +44,12 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
+import ale_py
+from tqdm import tqdm
+
+from . import expert
+from .atari_env import AtariEnv
+
 logger = logging.getLogger("swinplus")
 
 AGENTS = ("random", "expert")
@@ -51,14 +57,14 @@ AGENTS = ("random", "expert")
 # The project files whose code runs in a baseline episode, relative to the folder that holds the
 # `lerobot_swinplus` and `dataset_tools` packages. These are the agents' modules and every project
 # module they import (tests/test_baseline_cache.py checks that the imports stay inside this set). The
-# package `__init__`s above them (`lerobot_swinplus/__init__.py`, `envs/__init__.py` and the policy and
+# package `__init__`s above them (`lerobot_swinplus/__init__.py`, `game/__init__.py` and the policy and
 # env-config modules they import) only re-export and register names: hashing them would throw away
 # every cached score whenever the policy's code changes, which cannot change a baseline's score.
 SOURCE_PATTERNS = (
     "dataset_tools/agc_layout.py",
-    "lerobot_swinplus/envs/atari_env.py",
-    "lerobot_swinplus/envs/episode_log.py",
-    "lerobot_swinplus/expert/*.py",
+    "lerobot_swinplus/game/atari_env.py",
+    "lerobot_swinplus/game/episode_log.py",
+    "lerobot_swinplus/game/expert/*.py",
 )
 
 # Arguments that change how a game is logged, not how it is played.
@@ -81,11 +87,16 @@ class BaselineCacheError(ValueError):
     """A cache file that does not read as the entry it should hold."""
 
 
+def quiet_emulator() -> None:
+    """No emulator banner per baseline episode (ALE prints one for every env it makes)."""
+    ale_py.ALEInterface.setLoggerMode(ale_py.LoggerMode.Error)
+
+
 # ---- the key ------------------------------------------------------------------------------------
 def _code_root() -> Path:
     """The folder holding the `lerobot_swinplus` and `dataset_tools` packages (the repository in an
     editable install, site-packages otherwise)."""
-    return Path(__file__).resolve().parent.parent
+    return Path(__file__).resolve().parents[2]
 
 
 def source_files() -> list[str]:
@@ -112,19 +123,16 @@ def library_versions() -> dict[str, str]:
 
 
 def _play_function(agent: str) -> Any:
-    from .expert import play_expert_episode, play_random_episode
-
     if agent not in AGENTS:
         raise ValueError(f"agent must be one of {AGENTS}, got {agent!r}")
-    return play_expert_episode if agent == "expert" else play_random_episode
+    # Looked up on the package at each call, so a test can count the games actually played.
+    return expert.play_expert_episode if agent == "expert" else expert.play_random_episode
 
 
 def game_settings(agent: str, env_kwargs: Mapping[str, Any]) -> dict[str, Any]:
     """The arguments `agent`'s game is played with: the defaults of `AtariEnv` and of the agent's play
     function, overridden by `env_kwargs`, without `NOT_IN_KEY`; as JSON gives them back (lists for
     tuples), so a key computed now equals one read from a file."""
-    from .envs.atari_env import AtariEnv
-
     settings: dict[str, Any] = {}
     for fn in (AtariEnv.__init__, _play_function(agent)):
         for name, p in inspect.signature(fn).parameters.items():
@@ -161,7 +169,7 @@ def key_of(parts: Mapping[str, Any]) -> str:
 # ---- the two layers -----------------------------------------------------------------------------
 def table_path() -> Path:
     """The table shipped in the package."""
-    return Path(str(importlib.resources.files("lerobot_swinplus") / "baselines" / TABLE))
+    return Path(str(importlib.resources.files("lerobot_swinplus.game") / "baselines" / TABLE))
 
 
 def cache_dir() -> Path:
@@ -313,10 +321,6 @@ def build_table(
     """Write the table at `path` (atomically): its entries that are still current (same code and
     libraries; a stale one could never be served), and those of `agents` on `seeds` with `env_kwargs`,
     served from a layer or played (and stored in the user cache as they finish)."""
-    from tqdm import tqdm
-
-    from .stages import quiet_emulator
-
     quiet_emulator()
     old = shipped_table().values() if path == table_path() else []
     if path != table_path() and path.is_file():
@@ -331,7 +335,7 @@ def build_table(
     )
     table = {
         "about": "Scores of the random agent and the expert, one entry per game, each with everything it "
-        "depends on (lerobot_swinplus/baseline_cache.py). Rebuild: python -m lerobot_swinplus.baseline_cache "
+        "depends on (lerobot_swinplus/game/baseline_cache.py). Rebuild: python -m lerobot_swinplus.game.baseline_cache "
         "--build",
         "entries": entries,
     }
@@ -345,7 +349,7 @@ def build_table(
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m lerobot_swinplus.baseline_cache",
+        prog="python -m lerobot_swinplus.game.baseline_cache",
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )

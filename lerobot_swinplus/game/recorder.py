@@ -37,14 +37,8 @@ time in separate processes.
 
 from __future__ import annotations
 
-import argparse
-import csv
 import json
 import multiprocessing
-import os
-import shutil
-import signal
-import sys
 import time
 from collections import Counter
 from collections.abc import Sequence
@@ -62,16 +56,20 @@ from dataset_tools.agc_layout import (
     ALE_ACTION_NAMES,
     PAPER_ACTIONS,
     AgcRow,
+    discard_trajectory,
+    existing_ids,
     screens_dir,
-    trajectory_path,
+    write_actors,
     write_screen,
     write_trajectory_text,
 )
-from dataset_tools.cli_signals import signals_raise_keyboard_interrupt
+
+from .expert.episodes import labelled_actor, make_env, run_episode
+from .expert.planner import LookaheadPlanner
+from .play import PolicyPlayer
 
 SUPPORTED_GAMES = ("mspacman",)
 SUMMARY_FILE = "agc_record.jsonl"
-ACTORS_HEADER = "frame,actor,action"
 NOOP = ALE_ACTION_IDS["NOOP"]
 DEFAULT_NOOP_MAX = 30
 ALL_PHASES = (0, 1, 2, 3)
@@ -129,12 +127,6 @@ class RecordSettings:
             raise ValueError(f"--max-steps must be >= 1, got {self.max_steps}")
 
 
-def existing_ids(root: Path, game: str) -> list[int]:
-    """Ids of the finished trajectories (`<id>.txt`) already under `root`, ascending."""
-    tdir = Path(root) / "trajectories" / game
-    return sorted(int(p.stem) for p in tdir.glob("*.txt") if p.stem.isdigit()) if tdir.is_dir() else []
-
-
 def plan_ids(root: Path, game: str, episodes: int, first_id: int | None, overwrite: bool) -> list[int]:
     """The ids to record: `first_id ...`, or after the largest existing id; refuses to overwrite.
 
@@ -155,18 +147,6 @@ def plan_ids(root: Path, game: str, episodes: int, first_id: int | None, overwri
     return ids
 
 
-def actors_path(root: Path, game: str, traj_id: int) -> Path:
-    """Who pressed what at each decision of a recorded trajectory (beside the AGC layout)."""
-    return Path(root) / "actors" / game / f"{traj_id}.csv"
-
-
-def read_actors(root: Path, game: str, traj_id: int) -> tuple[list[str], list[int]]:
-    """`(actors, ale_actions)` per decision, as `record_episode` wrote them."""
-    with open(actors_path(root, game, traj_id), newline="") as f:
-        rows = list(csv.DictReader(f))
-    return [r["actor"] for r in rows], [int(r["action"]) for r in rows]
-
-
 def noop_frames_for(seed: int, noop_max: int, phases: Sequence[int] = ALL_PHASES) -> int:
     """The length of episode `seed`'s no-op start: 0..noop_max emulator frames, drawn from `seed`
     among the lengths whose remainder mod 4 is in `phases`.
@@ -182,22 +162,10 @@ def noop_frames_for(seed: int, noop_max: int, phases: Sequence[int] = ALL_PHASES
     return int(choices[np.random.default_rng([seed, 0]).integers(len(choices))])
 
 
-def discard_trajectory(root: Path, game: str, traj_id: int) -> None:
-    """Remove a trajectory's files and screens (an unfinished or replaced episode)."""
-    tpath = trajectory_path(root, game, traj_id)
-    tpath.unlink(missing_ok=True)
-    tpath.with_suffix(".txt.partial").unlink(missing_ok=True)
-    actors_path(root, game, traj_id).unlink(missing_ok=True)
-    shutil.rmtree(screens_dir(root, game, traj_id), ignore_errors=True)
-
-
 class Recorder:
     """The env, the planner and (for DAgger) the policy of one process, reused across episodes."""
 
     def __init__(self, settings: RecordSettings) -> None:
-        from lerobot_swinplus.expert.episodes import make_env
-        from lerobot_swinplus.expert.planner import LookaheadPlanner
-
         self.settings = settings
         self.env = make_env(
             task=f"{AGC_GAMES[settings.game]}-v5",
@@ -212,8 +180,6 @@ class Recorder:
         )
         self.player = None
         if settings.policy is not None:
-            from lerobot_swinplus.play import PolicyPlayer
-
             self.player = PolicyPlayer(settings.policy)
             if tuple(self.player.action_names) != PAPER_ACTIONS:
                 raise ValueError(
@@ -232,8 +198,6 @@ class Recorder:
         Returns `{"traj_id", "seed", "score", "decisions", "rows", "frozen", "actors", "noop_frames",
         "terminated", "seconds", ...}`.
         """
-        from lerobot_swinplus.expert.episodes import labelled_actor, run_episode
-
         s, game = self.settings, self.settings.game
         discard_trajectory(root, game, traj_id)  # stale files of a crashed run, or an id being overwritten
         sdir = screens_dir(root, game, traj_id)
@@ -278,7 +242,7 @@ class Recorder:
             k = len(rows)
             write_screen(sdir / f"{k}.png", self.env.render())
             rows.append(AgcRow(frame=k, reward=reward_in, score=score, terminal=terminal, action=NOOP))
-            _write_actors(root, game, traj_id, pressed)
+            write_actors(root, game, traj_id, pressed)
             write_trajectory_text(root, game, traj_id, rows)
         except BaseException:
             # KeyboardInterrupt above all: an episode is on disk whole or not at all.
@@ -304,17 +268,6 @@ class Recorder:
             "terminated": terminal,
             "seconds": round(time.perf_counter() - start, 2),
         }
-
-
-def _write_actors(root: Path, game: str, traj_id: int, pressed: list[tuple[int, str, int]]) -> None:
-    path = actors_path(root, game, traj_id)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".csv.partial")
-    with open(tmp, "w", newline="") as f:
-        writer = csv.writer(f)
-        writer.writerow(ACTORS_HEADER.split(","))
-        writer.writerows(pressed)
-    os.replace(tmp, path)
 
 
 # One Recorder per worker process, built by the pool's initializer.
@@ -437,156 +390,3 @@ def record(
                 discard_trajectory(root, game, traj_id)
         raise RecordingInterrupted(sorted(finished, key=lambda f: f["traj_id"])) from None
     return sorted(finished, key=lambda f: f["traj_id"])
-
-
-def build_parser() -> argparse.ArgumentParser:
-    from lerobot_swinplus.expert.planner import DEFAULT_DANGER_RADIUS, DEFAULT_DEPTH, DEFAULT_SHALLOW_DEPTH
-
-    p = argparse.ArgumentParser(
-        prog="agc-record",
-        description="Record expert-labelled Ms. Pac-Man episodes in the AGC layout (v2). "
-        "See docs/env_and_expert.md.",
-    )
-    p.add_argument("--game", default="mspacman", choices=SUPPORTED_GAMES, help="AGC game folder name")
-    p.add_argument("--episodes", type=int, default=10, help="episodes to record (default 10)")
-    p.add_argument("--output", required=True, type=Path, help="AGC root to write (created if missing)")
-    p.add_argument("--seed", type=int, default=0, help="episode e uses seed SEED + e (default 0)")
-    p.add_argument("--frame-skip", type=int, default=4, help="emulator frames per decision (default 4)")
-    p.add_argument("--sticky", type=float, default=0.25, help="sticky-action probability (default 0.25)")
-    p.add_argument(
-        "--noop-max",
-        type=int,
-        default=DEFAULT_NOOP_MAX,
-        help=f"longest no-op start in emulator frames, drawn per seed (default {DEFAULT_NOOP_MAX})",
-    )
-    p.add_argument(
-        "--noop-phases",
-        default="0,1,2,3",
-        help="allowed no-op start lengths mod 4, comma-separated (default all; see the docs)",
-    )
-    p.add_argument(
-        "--noise", type=float, default=0.0, help="probability of a random press instead (default 0)"
-    )
-    p.add_argument(
-        "--keep-frozen",
-        action="store_true",
-        help="label frozen boards with the held press instead of NOOP (an ablation; default off)",
-    )
-    p.add_argument(
-        "--policy", type=Path, help="DAgger: a pretrained_model folder that acts with prob 1 - BETA"
-    )
-    p.add_argument(
-        "--beta",
-        type=float,
-        default=None,
-        help="DAgger: probability that the expert acts (default 0 with --policy)",
-    )
-    p.add_argument(
-        "--depth",
-        type=int,
-        default=DEFAULT_DEPTH,
-        help=f"rollout decisions near a ghost (default {DEFAULT_DEPTH})",
-    )
-    p.add_argument(
-        "--shallow-depth",
-        type=int,
-        default=DEFAULT_SHALLOW_DEPTH,
-        help=f"rollout decisions when no ghost is near (default {DEFAULT_SHALLOW_DEPTH})",
-    )
-    p.add_argument(
-        "--danger-radius",
-        type=int,
-        default=DEFAULT_DANGER_RADIUS,
-        help=f"maze slots within which a ghost is near (default {DEFAULT_DANGER_RADIUS}); lower = faster",
-    )
-    p.add_argument(
-        "--max-steps", type=int, default=None, help="cut episodes after N decisions (default: game over)"
-    )
-    p.add_argument(
-        "--first-id", type=int, default=None, help="first trajectory id (default: after the largest)"
-    )
-    p.add_argument("--overwrite", action="store_true", help="replace trajectories whose ids already exist")
-    p.add_argument("--workers", type=int, default=1, help="episodes played at a time (processes)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bars")
-    return p
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """The console script: one JSON line per finished episode, then a JSON summary line."""
-    args = build_parser().parse_args(argv)
-    if args.beta is not None and args.policy is None:
-        print("agc-record: error: --beta needs --policy CKPT", file=sys.stderr)
-        return 2
-    beta = 0.0 if args.beta is None and args.policy is not None else (1.0 if args.beta is None else args.beta)
-    # SIGTERM unwinds like Ctrl-C; SIGINT too even when the shell started us with it ignored
-    # (background jobs of non-interactive shells), so `kill -INT` always drops the unfinished episode.
-    try:
-        with signals_raise_keyboard_interrupt(signal.SIGINT, signal.SIGTERM):
-            episodes = record(
-                args.game,
-                args.episodes,
-                args.output,
-                seed=args.seed,
-                frame_skip=args.frame_skip,
-                sticky=args.sticky,
-                depth=args.depth,
-                shallow_depth=args.shallow_depth,
-                danger_radius=args.danger_radius,
-                max_steps=args.max_steps,
-                noop_max=args.noop_max,
-                noop_phases=_phases(args.noop_phases),
-                noise=args.noise,
-                policy=args.policy,
-                beta=beta,
-                keep_frozen=args.keep_frozen,
-                first_id=args.first_id,
-                overwrite=args.overwrite,
-                progress=not args.no_progress,
-                workers=args.workers,
-            )
-    except RecordingInterrupted as e:
-        for s in e.finished:
-            print(json.dumps(s))
-        print(
-            f"agc-record: interrupted; kept {len(e.finished)} finished episode(s) in {args.output}",
-            file=sys.stderr,
-        )
-        return 130
-    except (ValueError, FileExistsError) as e:
-        print(f"agc-record: error: {e}", file=sys.stderr)
-        return 2
-    for s in episodes:
-        print(json.dumps(s))
-    print(json.dumps(overall_summary(episodes)))
-    return 0
-
-
-def _phases(text: str) -> tuple[int, ...]:
-    try:
-        return tuple(int(p) for p in text.split(",") if p.strip())
-    except ValueError:
-        raise ValueError(f"--noop-phases must be integers 0..3, comma-separated, got {text!r}") from None
-
-
-def overall_summary(episodes: list[dict[str, Any]]) -> dict[str, Any]:
-    """The last line of the CLI's output: scores, frames and who acted, over all episodes."""
-    scores = [s["score"] for s in episodes]
-    actors: Counter[str] = Counter()
-    for s in episodes:
-        actors.update(s["actors"])
-    decisions = sum(s["decisions"] for s in episodes)
-    frozen = sum(s["frozen"] for s in episodes)
-    frames = sum(s["training_frames"] for s in episodes)
-    return {
-        "episodes": len(scores),
-        "mean_score": sum(scores) / len(scores),
-        "scores": scores,
-        "decisions": decisions,
-        "frozen": frozen,
-        "training_frames": frames,
-        "actors": dict(sorted(actors.items())),
-    }
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -56,12 +56,14 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--repo-id", required=True, help="USER/NAME of the model repo")
     parser.add_argument("--private", action="store_true")
     args = parser.parse_args(argv)
-    if not (args.checkpoint / "README.md").is_file():
-        print(f"swinplus-push: note: {args.checkpoint} has no model card; write one with swinplus-table4")
+    # The checkpoint is checked whole first: a missing folder is one error, not a note and then one.
     try:
-        print(push_checkpoint(args.checkpoint, args.repo_id, args.private or None))
+        hub_files(args.checkpoint)
     except FileNotFoundError as e:
         raise SystemExit(f"swinplus-push: error: {e}") from None
+    if not (args.checkpoint / "README.md").is_file():
+        print(f"swinplus-push: note: {args.checkpoint} has no model card; write one with swinplus-table4")
+    print(push_checkpoint(args.checkpoint, args.repo_id, args.private or None))
 
 
 if __name__ == "__main__":

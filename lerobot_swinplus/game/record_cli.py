@@ -1,0 +1,175 @@
+"""`agc-record`: the console script of the demonstration recorder (`game/recorder.py`, whose docstring
+says what is written and how).
+
+    agc-record --game mspacman --episodes 10 --output DEMO_ROOT [--seed 0] [--noise 0.1] [--workers 2]
+    agc-record --game mspacman --episodes 10 --output DEMO_ROOT --policy CKPT --beta 0.3   # DAgger
+
+Prints one JSON line per finished episode, then a JSON summary line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+from collections import Counter
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from dataset_tools.cli_signals import signals_raise_keyboard_interrupt
+
+from .expert.planner import DEFAULT_DANGER_RADIUS, DEFAULT_DEPTH, DEFAULT_SHALLOW_DEPTH
+from .recorder import DEFAULT_NOOP_MAX, SUPPORTED_GAMES, RecordingInterrupted, record
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="agc-record",
+        description="Record expert-labelled Ms. Pac-Man episodes in the AGC layout (v2). "
+        "See docs/env_and_expert.md.",
+    )
+    p.add_argument("--game", default="mspacman", choices=SUPPORTED_GAMES, help="AGC game folder name")
+    p.add_argument("--episodes", type=int, default=10, help="episodes to record (default 10)")
+    p.add_argument("--output", required=True, type=Path, help="AGC root to write (created if missing)")
+    p.add_argument("--seed", type=int, default=0, help="episode e uses seed SEED + e (default 0)")
+    p.add_argument("--frame-skip", type=int, default=4, help="emulator frames per decision (default 4)")
+    p.add_argument("--sticky", type=float, default=0.25, help="sticky-action probability (default 0.25)")
+    p.add_argument(
+        "--noop-max",
+        type=int,
+        default=DEFAULT_NOOP_MAX,
+        help=f"longest no-op start in emulator frames, drawn per seed (default {DEFAULT_NOOP_MAX})",
+    )
+    p.add_argument(
+        "--noop-phases",
+        default="0,1,2,3",
+        help="allowed no-op start lengths mod 4, comma-separated (default all; see the docs)",
+    )
+    p.add_argument(
+        "--noise", type=float, default=0.0, help="probability of a random press instead (default 0)"
+    )
+    p.add_argument(
+        "--keep-frozen",
+        action="store_true",
+        help="label frozen boards with the held press instead of NOOP (an ablation; default off)",
+    )
+    p.add_argument(
+        "--policy", type=Path, help="DAgger: a pretrained_model folder that acts with prob 1 - BETA"
+    )
+    p.add_argument(
+        "--beta",
+        type=float,
+        default=None,
+        help="DAgger: probability that the expert acts (default 0 with --policy)",
+    )
+    p.add_argument(
+        "--depth",
+        type=int,
+        default=DEFAULT_DEPTH,
+        help=f"rollout decisions near a ghost (default {DEFAULT_DEPTH})",
+    )
+    p.add_argument(
+        "--shallow-depth",
+        type=int,
+        default=DEFAULT_SHALLOW_DEPTH,
+        help=f"rollout decisions when no ghost is near (default {DEFAULT_SHALLOW_DEPTH})",
+    )
+    p.add_argument(
+        "--danger-radius",
+        type=int,
+        default=DEFAULT_DANGER_RADIUS,
+        help=f"maze slots within which a ghost is near (default {DEFAULT_DANGER_RADIUS}); lower = faster",
+    )
+    p.add_argument(
+        "--max-steps", type=int, default=None, help="cut episodes after N decisions (default: game over)"
+    )
+    p.add_argument(
+        "--first-id", type=int, default=None, help="first trajectory id (default: after the largest)"
+    )
+    p.add_argument("--overwrite", action="store_true", help="replace trajectories whose ids already exist")
+    p.add_argument("--workers", type=int, default=1, help="episodes played at a time (processes)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """The console script: one JSON line per finished episode, then a JSON summary line."""
+    args = build_parser().parse_args(argv)
+    if args.beta is not None and args.policy is None:
+        print("agc-record: error: --beta needs --policy CKPT", file=sys.stderr)
+        return 2
+    beta = 0.0 if args.beta is None and args.policy is not None else (1.0 if args.beta is None else args.beta)
+    # SIGTERM unwinds like Ctrl-C; SIGINT too even when the shell started us with it ignored
+    # (background jobs of non-interactive shells), so `kill -INT` always drops the unfinished episode.
+    try:
+        with signals_raise_keyboard_interrupt(signal.SIGINT, signal.SIGTERM):
+            episodes = record(
+                args.game,
+                args.episodes,
+                args.output,
+                seed=args.seed,
+                frame_skip=args.frame_skip,
+                sticky=args.sticky,
+                depth=args.depth,
+                shallow_depth=args.shallow_depth,
+                danger_radius=args.danger_radius,
+                max_steps=args.max_steps,
+                noop_max=args.noop_max,
+                noop_phases=_phases(args.noop_phases),
+                noise=args.noise,
+                policy=args.policy,
+                beta=beta,
+                keep_frozen=args.keep_frozen,
+                first_id=args.first_id,
+                overwrite=args.overwrite,
+                progress=not args.no_progress,
+                workers=args.workers,
+            )
+    except RecordingInterrupted as e:
+        for s in e.finished:
+            print(json.dumps(s))
+        print(
+            f"agc-record: interrupted; kept {len(e.finished)} finished episode(s) in {args.output}",
+            file=sys.stderr,
+        )
+        return 130
+    except (ValueError, FileExistsError) as e:
+        print(f"agc-record: error: {e}", file=sys.stderr)
+        return 2
+    for s in episodes:
+        print(json.dumps(s))
+    print(json.dumps(overall_summary(episodes)))
+    return 0
+
+
+def _phases(text: str) -> tuple[int, ...]:
+    try:
+        return tuple(int(p) for p in text.split(",") if p.strip())
+    except ValueError:
+        raise ValueError(f"--noop-phases must be integers 0..3, comma-separated, got {text!r}") from None
+
+
+def overall_summary(episodes: list[dict[str, Any]]) -> dict[str, Any]:
+    """The last line of the CLI's output: scores, frames and who acted, over all episodes."""
+    scores = [s["score"] for s in episodes]
+    actors: Counter[str] = Counter()
+    for s in episodes:
+        actors.update(s["actors"])
+    decisions = sum(s["decisions"] for s in episodes)
+    frozen = sum(s["frozen"] for s in episodes)
+    frames = sum(s["training_frames"] for s in episodes)
+    return {
+        "episodes": len(scores),
+        "mean_score": sum(scores) / len(scores),
+        "scores": scores,
+        "decisions": decisions,
+        "frozen": frozen,
+        "training_frames": frames,
+        "actors": dict(sorted(actors.items())),
+    }
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,192 @@
+"""The main job's data stages: the expert's recording (training episodes and the held-out episode),
+the DAgger rounds' recordings, and their conversion to LeRobot datasets. Each stage runs a real console
+script (`agc-record`, `agc-to-lerobot`; see `jobs/commands.py`), says so on the console, and records its
+result in `job.json` (`run_folder.Job`), which is how `--resume` skips it."""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from dataset_tools.agc_layout import discard_trajectory, existing_ids
+
+from ...game.recorder import SUMMARY_FILE
+from ..commands import GAME, REPO_ID, bin_path, dataset_size, finish, run, spacing_args, start
+from ..console import Stage, bar_progress
+from ..recipes import Recipe
+from ..run_folder import Job
+
+# The held-out episode's seed and no-op phase: no training episode uses that phase, so its frames
+# are not the training episodes' (the report counts the few identical screens left, 2 of 2,798 in
+# the default job; see `noop_frames_for`).
+HELDOUT_SEED = 500
+
+HELDOUT_PHASE = 3
+
+TRAIN_PHASES = (0, 1, 2)
+
+# Round r of DAgger records with seeds DAGGER_SEED + 100 r + i.
+DAGGER_SEED = 10_000
+
+
+def record_command(
+    root: Path, episodes: int, seed: int, recipe: Recipe, *extra: str, progress: bool = True
+) -> list[str]:
+    cap = ["--max-steps", str(recipe.record_max_steps)] if recipe.record_max_steps else []
+    if recipe.noop_max is not None:
+        cap += ["--noop-max", str(recipe.noop_max)]
+    if recipe.keep_frozen:
+        cap += ["--keep-frozen"]
+    return [
+        bin_path("agc-record"),
+        "--game",
+        GAME,
+        "--episodes",
+        str(episodes),
+        "--output",
+        str(root),
+        "--seed",
+        str(seed),
+        "--workers",
+        str(recipe.workers),
+        *([] if progress else ["--no-progress"]),
+        *cap,
+        *extra,
+    ]
+
+
+def convert_command(
+    root: Path, dataset: Path, agc_release: bool, trajectories: list[int] | None = None
+) -> list[str]:
+    ids = ["--trajectories", ",".join(map(str, trajectories))] if trajectories is not None else []
+    return [bin_path("agc-to-lerobot"), str(root), "--game", GAME, "--output", str(dataset)] + [
+        "--repo-id",
+        REPO_ID,
+        *spacing_args(agc_release),
+        *ids,
+    ]
+
+
+def read_record_summary(log_text: str) -> dict:
+    """The last line `agc-record` prints: scores, frames and who acted over the episodes it recorded."""
+    return json.loads(log_text.strip().splitlines()[-1])
+
+
+def record_stage(job: Job) -> dict:
+    """The expert's training episodes (noise, training phases) and the held-out episode, side by side."""
+    if (done := job.result("record")) is not None:
+        return done
+    job.clear(job.demos, job.heldout_demos)  # an interrupted recording starts over
+    t0 = time.perf_counter()
+    rec = job.recipe
+    log = job.logs / "record.log"
+    what = f"agc-record, {rec.episodes} expert episodes (noise {rec.noise}) and 1 held-out episode"
+    with Stage("record", what, log, bar_progress) as stage:
+        phases = ["--noop-phases", ",".join(map(str, TRAIN_PHASES))]
+        train = start(
+            record_command(
+                job.demos, rec.episodes, job.args.record_seed, rec, "--noise", str(rec.noise), *phases
+            ),
+            log,
+            threads=1,
+        )
+        # The held-out episode is always plain expert play in its own phase, whatever the ablation.
+        held_recipe = replace(rec, workers=1, noop_max=None, keep_frozen=False)
+        held_log = job.logs / "record_heldout.log"
+        held = start(
+            record_command(
+                job.heldout_demos,
+                1,
+                HELDOUT_SEED,
+                held_recipe,
+                "--noop-phases",
+                str(HELDOUT_PHASE),
+                progress=False,
+            ),
+            held_log,
+            threads=1,
+        )
+        summary = read_record_summary(finish(train, log))
+        read_record_summary(finish(held, held_log))
+        stage.done(
+            f"{summary['episodes']} episodes, expert mean score {summary['mean_score']:.0f}, "
+            f"{summary['training_frames']} training frames ({summary['frozen']} frozen decisions "
+            + ("kept with the held press)" if rec.keep_frozen else "marked NOOP)")
+        )
+    job.timed("record", t0)
+    return job.complete("record", summary)
+
+
+def convert_stage(
+    job: Job, root: Path, dataset: Path, name: str, trajectories: list[int] | None = None
+) -> dict:
+    if (done := job.result(f"convert_{name}")) is not None:
+        return done
+    job.clear(dataset)
+    t0 = time.perf_counter()
+    log = job.logs / f"convert_{name}.log"
+    with Stage(
+        f"convert {name}", f"agc-to-lerobot {root.name}/ -> {dataset.relative_to(job.out)}/", log
+    ) as stage:
+        run(convert_command(root, dataset, bool(job.args.agc_root), trajectories), log)
+        size = dataset_size(dataset)
+        stage.done(f"{size['frames']} frames in {size['episodes']} episodes")
+    job.timed("convert", t0)
+    return job.complete(f"convert_{name}", size)
+
+
+def dagger_stage(job: Job, r: int, ckpt: Path) -> dict:
+    """Record round r: the checkpoint plays (the expert with probability beta), the expert labels."""
+    if (done := job.result(f"dagger_round{r}")) is not None:
+        return done
+    rec = job.recipe
+    # An interrupted round leaves whole episodes behind (agc-record removes unfinished ones): drop
+    # them, so the round records its episodes from the same ids and seeds again.
+    rollback(job.demos, GAME, keep=rec.episodes + (r - 1) * rec.dagger_episodes)
+    t0 = time.perf_counter()
+    log = job.logs / f"dagger_round{r}.log"
+    what = f"agc-record --policy <round {r - 1} checkpoint> --beta {rec.dagger_beta}, {rec.dagger_episodes} episodes"
+    with Stage(f"dagger round {r}", what, log, bar_progress) as stage:
+        cmd = record_command(job.demos, rec.dagger_episodes, DAGGER_SEED + 100 * r, rec)
+        cmd += [
+            "--policy",
+            str(ckpt),
+            "--beta",
+            str(rec.dagger_beta),
+            "--noop-phases",
+            ",".join(map(str, TRAIN_PHASES)),
+        ]
+        summary = read_record_summary(run(cmd, log, threads=1))
+        stage.done(
+            f"policy-acted mean score {summary['mean_score']:.0f}, {summary['training_frames']} new frames "
+            f"labelled by the expert"
+        )
+    job.timed("dagger_record", t0)
+    return job.complete(f"dagger_round{r}", summary)
+
+
+def rollback(root: Path, game: str, keep: int) -> None:
+    """Remove the trajectories with ids >= `keep` (and their summary lines) from a recorded root."""
+    extra = [i for i in existing_ids(root, game) if i >= keep]
+    for i in extra:
+        discard_trajectory(root, game, i)
+    summary = root / SUMMARY_FILE
+    if extra and summary.exists():
+        lines = [ln for ln in summary.read_text().splitlines() if json.loads(ln)["traj_id"] < keep]
+        summary.write_text("".join(ln + "\n" for ln in lines))
+
+
+def round_trajectories(recorded: list[int], expert_episodes: int, keep: int | None) -> list[int] | None:
+    """The trajectory ids a DAgger round trains on: every DAgger episode (ids after the first
+    `expert_episodes`) and `keep` expert episodes spread evenly over the recorded ones; None = all."""
+    if keep is None:
+        return None
+    expert = [i for i in recorded if i < expert_episodes]
+    picked = (
+        [expert[round(k * (len(expert) - 1) / max(1, keep - 1))] for k in range(keep)]
+        if keep > 1
+        else expert[:1]
+    )
+    return sorted(set(picked)) + [i for i in recorded if i >= expert_episodes]

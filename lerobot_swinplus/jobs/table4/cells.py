@@ -1,0 +1,228 @@
+"""One Table 4 cell: lerobot-train for a (backbone, training seed) pair, the held-out accuracy of its
+checkpoint, its games under lerobot-eval and a model card with those figures; and the reference agents'
+scores on the same game seeds. Each cell runs real console scripts (`jobs/commands.py`) and keeps
+its result in `<output>/<backbone>/seed<S>/cell.json`, which is how `--resume` skips it."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ...policy.model_card import write_model_card
+from ..commands import (
+    BASELINE_WORKERS,
+    baseline_scores,
+    eval_command,
+    eval_scores,
+    parse_train_log,
+    run,
+    score_stats,
+    train_command,
+)
+from ..console import Stage, bar_progress, train_progress
+from ..recipes import playing_policy_args
+from ..run_folder import write_json_atomic
+
+logger = logging.getLogger("swinplus-table4")
+
+# lerobot-train's `--dataset.eval_split`: the last 10 % of the episodes are held out.
+EVAL_SPLIT = 0.1
+
+POLICY_RECIPES = ("playing", "paper")
+
+GAME_SEED_MODES = ("spread", "same")
+
+CELL_FILE = "cell.json"
+
+BACKBONES = ("swinplus", "swin", "vit", "dt")
+
+# Minutes one cell took (train + eval, one thread, two cells side by side on the 2-core machine), mean
+# of the three seeds in the 2026-12 re-run's cell.json files: the longest cells start first, so the
+# last one does not run alone at the end (seed-major order left DT alone for its last ~20 minutes).
+CELL_MINUTES = {"swinplus": 17.7, "swin": 17.0, "vit": 26.6, "dt": 32.3}
+
+
+def policy_args(recipe: str, backbone: str) -> tuple[str, ...]:
+    """The `--policy.*` flags of a cell: the playing recipe's that `backbone` accepts, or none beyond
+    the backbone (the config's defaults are Table 3's)."""
+    if recipe not in POLICY_RECIPES:
+        raise ValueError(f"`policy_recipe` must be one of {POLICY_RECIPES}, got {recipe!r}")
+    extra = playing_policy_args(backbone) if recipe == "playing" else ()
+    return (f"--policy.backbone={backbone}", *extra)
+
+
+def job_order(backbones: list[str], seeds: list[int]) -> list[tuple[str, int]]:
+    """(backbone, seed) cells, longest first (CELL_MINUTES), seeds in the given order within a backbone."""
+    return sorted(((b, s) for s in seeds for b in backbones), key=lambda job: -CELL_MINUTES[job[0]])
+
+
+def cell_game_seeds(first: int, per_cell: int, seed_index: int, mode: str) -> list[int]:
+    """The game seeds played by the checkpoint of the `seed_index`-th training seed.
+
+    `spread`: consecutive blocks (the first training seed plays first..first+per_cell-1, the next the
+    block after), so a backbone's checkpoints play each seed of first..first+k*per_cell-1 once between
+    them: 3 training seeds x 10 episodes are the 30 seeds 1000-1029 of the project's protocol, at a
+    third of the playing time of 30 episodes per checkpoint. `same`: every checkpoint the first block.
+    """
+    if mode not in GAME_SEED_MODES:
+        raise ValueError(f"`game_seeds` must be one of {GAME_SEED_MODES}, got {mode!r}")
+    start = first + (seed_index * per_cell if mode == "spread" else 0)
+    return list(range(start, start + per_cell))
+
+
+def train_one(args: argparse.Namespace, backbone: str, seed: int, steps: int, game_seeds: list[int]) -> dict:
+    """Train, measure held-out accuracy, play the game, write the model card: one Table 4 cell.
+
+    With `--resume`, a cell whose `cell.json` exists is read back instead; any other leftover of the
+    cell (an interrupted run's partial training) is removed first."""
+    run_dir = args.output / backbone / f"seed{seed}"
+    if args.resume and (run_dir / CELL_FILE).is_file():
+        logger.info("%s seed %d: kept from the interrupted run", backbone, seed)
+        return json.loads((run_dir / CELL_FILE).read_text())
+    shutil.rmtree(run_dir, ignore_errors=True)
+    logs = run_dir / "logs"
+    logs.mkdir(parents=True, exist_ok=True)
+    log_freq = max(1, steps // 40)
+    flags = policy_args(args.policy_recipe, backbone)
+    t0 = time.perf_counter()
+    name = f"{backbone} seed {seed}"
+    train_what = f"lerobot-train --policy.backbone={backbone} --seed={seed}, {steps} steps"
+    with Stage(f"{name}: train", train_what, logs / "train.log", train_progress) as stage:
+        text = run(
+            train_command(
+                args.dataset_root,
+                run_dir / "train",
+                steps,
+                args.batch_size,
+                seed,
+                log_freq,
+                flags,
+                repo_id=args.repo_id,
+                eval_split=EVAL_SPLIT,
+            ),
+            logs / "train.log",
+            threads=1,
+        )
+        curves = parse_train_log(text, log_freq)
+        if curves:
+            stage.done(f"last loss {curves[-1]['loss']:.3f}, training accuracy {curves[-1]['acc']:.3f}")
+    train_s = time.perf_counter() - t0
+    ckpt = run_dir / "train" / "checkpoints" / "last" / "pretrained_model"
+    heldout_file = run_dir / "heldout.json"
+    validation = [sys.executable, "-m", "lerobot_swinplus.jobs.validation", str(ckpt)]
+    validation += ["--dataset.root", str(args.dataset_root), "--dataset.repo_id", args.repo_id]
+    validation += ["--eval-split", str(EVAL_SPLIT), "--output", str(heldout_file)]
+    held_what = "the selected head on lerobot-train's held-out episodes"
+    with Stage(f"{name}: held-out accuracy", held_what, logs / "heldout.log", bar_progress) as stage:
+        run(validation, logs / "heldout.log", threads=1)
+        heldout = json.loads(heldout_file.read_text())
+        stage.done(f"{heldout['frames']} frames, selected head {heldout['selected']:.3f}")
+    eval_dir = run_dir / "eval"
+    play_what = (
+        f"lerobot-eval --env.type=atari, {len(game_seeds)} games on seeds {game_seeds[0]}..{game_seeds[-1]}"
+    )
+    with Stage(f"{name}: play", play_what, logs / "eval.log") as stage:
+        run(
+            eval_command(ckpt, eval_dir, len(game_seeds), game_seeds[0], args.max_episode_steps),
+            logs / "eval.log",
+            threads=1,
+        )
+        scores = eval_scores(eval_dir)
+        stage.done(f"mean score {np.mean(scores):.0f}, best {max(scores):.0f}")
+
+    stats = score_stats(scores)
+    write_model_card(
+        ckpt,
+        args.repo_id,
+        {
+            "mean_score": stats["mean"],
+            "best_score": stats["max"],
+            "score_std": round(stats["std"], 1),
+            "episodes": len(scores),
+            "heldout_accuracy": round(heldout["selected"], 4),
+            "steps": steps,
+            "seed": seed,
+            "protocol": f"lerobot-eval --env.type=atari, sticky 0.25, seeds {game_seeds[0]}..{game_seeds[-1]}",
+        },
+    )
+    cell = {
+        "backbone": backbone,
+        "seed": seed,
+        "policy_args": list(flags),
+        "game_seeds": game_seeds,
+        "checkpoint": str(ckpt.relative_to(args.output)),
+        "heldout": heldout["selected"],
+        "heldout_heads": heldout["heads"],
+        "scores": scores,
+        "curves": curves,
+        "train_s": train_s,
+        "total_s": time.perf_counter() - t0,
+    }
+    write_json_atomic(run_dir / CELL_FILE, cell)
+    return cell
+
+
+def repeat_fraction(root: Path, episodes: list[int]) -> float:
+    """How often the expert's action equals its previous one inside `episodes` (a copy-the-last-
+    action predictor's accuracy, which bounds what a context of past actions gives for free)."""
+    files = sorted((root / "data").rglob("*.parquet"))
+    df = pd.concat([pd.read_parquet(f, columns=["action", "episode_index"]) for f in files])
+    df = df[df["episode_index"].isin(episodes)]
+    a = np.array([np.ravel(x)[0] for x in df["action"]])
+    e = df["episode_index"].to_numpy()
+    same_ep = e[1:] == e[:-1]
+    return float(((a[1:] == a[:-1]) & same_ep).sum() / max(same_ep.sum(), 1))
+
+
+def reference_scores(args: argparse.Namespace, game_seeds: list[int]) -> tuple[list[float], list[float]]:
+    """The random agent's and the expert's scores on `game_seeds` (kept in `references.json`, so a
+    resumed run does not play them again)."""
+    path = args.output / "references.json"
+    if args.resume and path.is_file():
+        kept = json.loads(path.read_text())
+        return kept["random"], kept["expert"]
+    expert_scores = reference_expert(args.reference_report, game_seeds)
+    who = "the random agent" + (" and the expert" if expert_scores is None else "")
+    what = (
+        f"{who} on game seeds {game_seeds[0]}..{game_seeds[-1]} (from the baseline cache where it holds them)"
+    )
+    with Stage("reference agents", what) as stage:
+        random_scores = baseline_scores("random", game_seeds, _env_kwargs(args), progress=False)
+        if expert_scores is None:
+            expert_scores = baseline_scores(
+                "expert", game_seeds, _env_kwargs(args), progress=False, workers=BASELINE_WORKERS
+            )
+        stage.done(f"random {np.mean(random_scores):.0f}, expert {np.mean(expert_scores):.0f}")
+    write_json_atomic(path, {"random": random_scores, "expert": expert_scores})
+    return random_scores, expert_scores
+
+
+def _env_kwargs(args: argparse.Namespace) -> dict:
+    return {"max_episode_steps": args.max_episode_steps} if args.max_episode_steps else {}
+
+
+def reference_expert(report: Path | None, seeds: list[int]) -> list[float] | None:
+    """The expert's scores on `seeds` from a main-job report played with the same protocol.
+
+    Raises:
+        ValueError: the report does not hold the expert's score for every seed (OSError, KeyError or
+            a JSON error if it is not a readable report.json).
+    """
+    if report is None:
+        return None
+    per = json.loads(report.read_text())["per_episode"]
+    by_seed = dict(zip(per["seeds"], per["expert"], strict=False))
+    if not all(s in by_seed for s in seeds):
+        missing = [s for s in seeds if s not in by_seed]
+        raise ValueError(
+            f"no expert score for seed(s) {missing} (it has seeds {min(by_seed)}..{max(by_seed)})"
+        )
+    return [float(by_seed[s]) for s in seeds]

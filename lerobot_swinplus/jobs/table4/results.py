@@ -1,0 +1,232 @@
+"""What swinplus-table4 writes from its cells: the learning curves and score plots, and `results.md`
+(the table next to the paper's, the claims decided with their standard errors: `claims.py`)."""
+
+from __future__ import annotations
+
+import logging
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from ..recipes import SCALES
+from ..report import plot_scores
+from .cells import BACKBONES, EVAL_SPLIT
+from .claims import comparisons, summarise
+
+logger = logging.getLogger("swinplus-table4")
+
+LABELS = {
+    "swinplus": "Preprocessor + Swin Transformer+ + Action model (proposed)",
+    "swin": "Preprocessor + Swin Transformer + Action model",
+    "vit": "Preprocessor + Vision Transformer + Action model",
+    "dt": "Preprocessor + Decision Transformer + Action model",
+}
+
+# Table 4 of the paper: accuracy (%), best evaluation score, average evaluation score.
+PAPER = {
+    "swinplus": (86.4, 1700, 286),
+    "swin": (98.0, 780, 60),
+    "vit": (95.1, 500, 227),
+    "dt": (23.6, 680, 251),
+}
+
+
+def plot_learning_curves(cells: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax_l, ax_a) = plt.subplots(1, 2, figsize=(12, 4.5))
+    for i, backbone in enumerate(BACKBONES):
+        for cell in (c for c in cells if c["backbone"] == backbone):
+            steps = [r["step"] for r in cell["curves"]]
+            label = backbone if cell["seed"] == min(c["seed"] for c in cells) else None
+            ax_l.plot(steps, [r["loss"] for r in cell["curves"]], color=f"C{i}", lw=1, label=label)
+            ax_a.plot(steps, [r["acc"] for r in cell["curves"]], color=f"C{i}", lw=1, label=label)
+    ax_l.set(xlabel="step", ylabel="Eq. 6 loss", title="training loss (one line per seed)")
+    ax_a.set(xlabel="step", ylabel="accuracy", title="training accuracy, selected head(s)", ylim=(0, 1))
+    for ax in (ax_l, ax_a):
+        ax.grid(alpha=0.3)
+        ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write_results(path: Path, plots: str, info: dict) -> None:
+    s = info["summary"]
+    ref = info["reference"]
+    lines = [
+        "# Table 4 on our data: Swin+ against Swin, ViT and Decision Transformer",
+        "",
+        "Produced by the committed script:",
+        "",
+        f"    {info['command']}",
+        "",
+        f"Machine: {info['machine']}. Wall time {info['wall_s'] / 60:.0f} min.",
+        "",
+        f"- Data: {info['dataset']} ({info['frames']} frames, {info['episodes']} episodes); lerobot-train's "
+        f"`--dataset.eval_split={EVAL_SPLIT}` holds out episode(s) {info['heldout_episodes']}, "
+        "on which accuracy is measured.",
+        f"- Budget, the same for every backbone: {info['steps']} steps x batch {info['batch_size']} "
+        f"(~{info['epochs']:.1f} epochs of the training frames{_budget_note(info)}), training seeds "
+        f"{info['seeds']}. The paper "
+        "trains 100 epochs; on this CPU that is about 6.7 h per run (docs/performance.md), so this table "
+        "compares the backbones early in training, not converged.",
+        f"- Policy: {_policy_line(info)}.",
+        "- Not the main job's protocol: here lerobot-train holds the held-out episodes out of the "
+        "training set (the main job trains on every recorded episode and measures accuracy on episodes "
+        f"recorded apart), the training seeds are {info['seeds']} (the main job's is 1000), and each "
+        f"checkpoint plays {info['episodes_per_ckpt']} games (the main job's plays 30), so the swinplus "
+        "row is not the main job's report figure.",
+        f"- Game: {info['protocol']}; {info['episodes_per_ckpt']} episodes per checkpoint, so "
+        f"{info['episodes_per_ckpt'] * len(info['seeds'])} per backbone.",
+        "- Accuracy: the held-out accuracy of the head(s) `select_action` uses (`inference_head=mean`), "
+        "mean ± std over training seeds. Best score: the best episode over all seeds. Average score: "
+        "mean ± std over training seeds of each seed's mean score. The claims below compare backbones "
+        "game by game on the same game seeds instead, with standard errors.",
+        *(
+            [
+                f"- Expert scores: taken from `{info['expert_from']}`, a `swinplus-pipeline` report played on "
+                "the same game seeds with the same protocol, not played again; the random agent is played here."
+            ]
+            if info.get("expert_from")
+            else []
+        ),
+        "",
+        "| Model | Accuracy (ours) | Best score (ours) | Avg. score (ours) | Accuracy (paper) | "
+        "Best (paper) | Avg. (paper) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for b in BACKBONES:
+        p = PAPER[b]
+        lines.append(
+            f"| {LABELS[b]} | {100 * s[b]['acc_mean']:.1f} ± {100 * s[b]['acc_std']:.1f} % | "
+            f"{s[b]['best']:.0f} | {s[b]['avg_mean']:.1f} ± {s[b]['avg_std']:.1f} | {p[0]} % | {p[1]} | {p[2]} |"
+        )
+    for name in ("random", "expert"):
+        r = ref[name]
+        lines.append(
+            f"| {name} agent (reference, {r['n']} episodes) | - | {r['max']:.0f} | {r['mean']:.1f} ± {r['std']:.1f}"
+            " (over episodes) | - | - | - |"
+        )
+    lines += [
+        "",
+        "Per training seed (held-out accuracy / mean score):",
+        "",
+    ]
+    for b in BACKBONES:
+        cells = [c for c in info["cells"] if c["backbone"] == b]
+        per = ", ".join(f"seed {c['seed']}: {c['heldout']:.3f} / {np.mean(c['scores']):.1f}" for c in cells)
+        lines.append(f"- {b}: {per}")
+    distinct = sorted({x for c in info["cells"] for x in c["scores"]})
+    lines += [
+        "",
+        "## The paper's claims, checked",
+        "",
+        *comparisons(s, info["cells"]),
+    ]
+    dt, rest = s["dt"]["acc_mean"], max(s[b]["acc_mean"] for b in ("swinplus", "swin", "vit"))
+    if "heldout_repeat_fraction" in info and dt > rest:
+        lines += [
+            "",
+            f"`dt` has the highest held-out accuracy here, against the paper's lowest. Its accuracy is "
+            "measured as it is trained, with the expert's previous actions in the context. The expert "
+            f"repeats its previous action in {100 * info['heldout_repeat_fraction']:.1f} % of the held-out "
+            "steps, and `dt` reaches about that: it learned to copy the last action (the copycat problem "
+            "of behaviour cloning with action history). In the game its context holds its own actions, "
+            "so the copying does not help.",
+        ]
+    if len(distinct) == 1:
+        lines += [
+            "",
+            f"Every checkpoint of every backbone scored exactly {distinct[0]:.0f} in every episode, so at this "
+            "budget the game score does not separate the backbones at all: the score claims above are "
+            "not separated, no backbone wins. The accuracy rows are the only comparison this "
+            "run supports. docs/main_job.md describes the failure mode (the policy holds one direction "
+            "into a wall until the ghosts take every life) and what longer training does to it.",
+        ]
+    else:
+        lines += _stuck_backbones(info["cells"])
+    lines += [
+        "",
+        "## Plots",
+        "",
+        f"![learning curves]({plots}/curves.png)",
+        "",
+        f"![score distributions]({plots}/scores.png)",
+        "",
+        "## Checkpoints",
+        "",
+        "Each cell's checkpoint is a hub-format folder (`config.json`, `model.safetensors`, processor "
+        "JSON + safetensors, `README.md` model card with the figures above) under the run folder:",
+        "",
+    ]
+    lines += [f"- `{c['checkpoint']}`" for c in info["cells"]]
+    lines.append("")
+    path.write_text("\n".join(lines))
+
+
+def _stuck_backbones(cells: list[dict]) -> list[str]:
+    """A paragraph on the backbones whose every game ended on one score (a policy that does not play),
+    with their last logged training loss per head, beside the others' (a loss near ln(actions) is a
+    guess)."""
+
+    def last_head_losses(backbone: str) -> list[float]:
+        mine = [c["curves"][-1] for c in cells if c["backbone"] == backbone and c["curves"]]
+        return [v for r in mine for k, v in r.items() if k.startswith("loss_h")]
+
+    distinct = {b: {x for c in cells if c["backbone"] == b for x in c["scores"]} for b in BACKBONES}
+    stuck = {b: v for b, v in distinct.items() if len(v) == 1}
+    if not stuck:
+        return []
+    losses = ", ".join(f"{b} {np.mean(x):.2f}" for b in BACKBONES if (x := last_head_losses(b)))
+    return [
+        "",
+        f"{', '.join(f'`{b}`' for b in stuck)} scored exactly "
+        f"{' / '.join(sorted({f'{next(iter(v)):.0f}' for v in stuck.values()}))} in every game of every "
+        "seed: they do "
+        "not play at this budget (docs/main_job.md's failure mode: one direction held into a wall until "
+        "the ghosts take every life), so the claims above compare playing backbones with ones that do not."
+        + (f" Last logged training loss per head, mean over seeds and heads: {losses}." if losses else ""),
+    ]
+
+
+def _budget_note(info: dict) -> str:
+    main_job = SCALES["default"]
+    if info["steps"] == main_job.steps and info["batch_size"] == main_job.batch_size:
+        return ": the main job's budget"
+    return f"; the main job trains {main_job.steps} steps x batch {main_job.batch_size}"
+
+
+def _policy_line(info: dict) -> str:
+    recipe = info.get("policy_recipe", "paper")
+    what = (
+        "the main job's playing recipe at the learning rate of Table 3 (docs/quality.md)"
+        if recipe == "playing"
+        else "the paper's Table 3 configuration"
+    )
+    flags = {c["backbone"]: " ".join(c.get("policy_args", [])) for c in info["cells"]}
+    per = "; ".join(f"{b}: `{f}`" for b, f in flags.items() if f)
+    return f"`--policy-recipe {recipe}`, {what}" + (f" ({per})" if per else "")
+
+
+def render(info: dict, output: Path, docs: Path | None) -> None:
+    """Plots and results.md from a results.json's content (`--render-only` re-runs just this)."""
+    cells = info["cells"]
+    backbones = [b for b in BACKBONES if any(c["backbone"] == b for c in cells)]
+    plots_dir = output / "plots"
+    plots_dir.mkdir(exist_ok=True)
+    plot_learning_curves(cells, plots_dir / "curves.png")
+    by_agent = {b: [s for c in cells if c["backbone"] == b for s in c["scores"]] for b in backbones}
+    plot_scores({**by_agent, **info["reference_scores"]}, plots_dir / "scores.png")
+    if set(backbones) != set(BACKBONES):
+        logger.info("not every backbone ran: no results.md (the plots are in %s)", plots_dir)
+        return
+    info["summary"] = {b: summarise(cells, b) for b in BACKBONES}
+    write_results(output / "results.md", "plots", info)
+    if docs:
+        shutil.copytree(plots_dir, docs / "results", dirs_exist_ok=True)
+        write_results(docs / "results.md", "results", info)
