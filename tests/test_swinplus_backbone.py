@@ -211,3 +211,45 @@ def test_eval_bias_cache_follows_the_parameters() -> None:
         reference = fresh(x)
     torch.testing.assert_close(changed, reference.detach(), rtol=1e-6, atol=1e-6)
     assert not torch.allclose(changed, first)
+
+
+def test_shift_off_keeps_the_blocks_and_the_padding_mask_and_never_rolls(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """`shift_size=0` (Table 4's shift-off row): the same blocks, parameters, heads and loss weights,
+    each block's mask the plain block's padding mask, and no roll anywhere: only the shifts go."""
+    from lerobot_fixtures import make_config
+
+    from lerobot_swinplus import SwinPlusConfig, SwinPlusPolicy
+
+    on = SwinPlusPolicy(make_config()).model
+    off_config = make_config(shift_size=0)
+    off = SwinPlusPolicy(off_config).model
+    assert {k: v.shape for k, v in on.state_dict().items()} == {
+        k: v.shape for k, v in off.state_dict().items()
+    }
+    assert off_config.head_weights == make_config().head_weights
+    for blocks_on, blocks_off in zip(on.backbone.stages, off.backbone.stages, strict=True):
+        assert [b.mode for b in blocks_off] == [b.mode for b in blocks_on] == ["plain", "shift", "reverse"]
+        plain_mask = blocks_on[0].attn_mask  # the padding mask alone (Eq. 4-5 without shift regions)
+        assert plain_mask is not None and bool((plain_mask != 0).any())
+        for block in blocks_off:
+            assert block.shift == 0 and torch.equal(block.attn_mask, plain_mask)
+        # With the shifts on, the shifted blocks' masks differ (shift regions, rolled padding).
+        assert not torch.equal(blocks_on[1].attn_mask, plain_mask)
+
+    calls = []
+    real_roll = torch.roll
+
+    def counting_roll(*args, **kwargs):
+        calls.append(kwargs.get("shifts", args[1] if len(args) > 1 else None))
+        return real_roll(*args, **kwargs)
+
+    monkeypatch.setattr(backbone_swinplus.torch, "roll", counting_roll)
+    x = torch.randn(2, 3, 252, 234)
+    off.backbone.eval()(x)
+    assert calls == []
+    on.backbone.eval()(x)
+    assert len(calls) == 2 * 6  # per stage: shift block 3 rolls (in, out, keep), reverse 3 (in, out, back)
+    with pytest.raises(ValueError, match=r"`shift_size` must be in \[0, window_size\), got -1"):
+        SwinPlusConfig(shift_size=-1)

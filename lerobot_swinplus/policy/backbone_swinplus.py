@@ -217,10 +217,10 @@ class SwinPlusBlock(nn.Module):
     def forward(self, x: Tensor) -> Tensor:
         x = x + self.attention(self.norm1(x))
         x = x + self.mlp(self.norm2(x))
-        if self.mode == "shift":
+        if self.mode == "shift" and self.shift:
             # No reverse: the output keeps the shifted arrangement (the augmented feature).
             x = torch.roll(x, shifts=(-self.shift, -self.shift), dims=(1, 2))
-        elif self.preceding_shifts:
+        elif self.preceding_shifts and self.shift:
             # Reverse: back to the stage's original token order.
             back = self.preceding_shifts * self.shift
             x = torch.roll(x, shifts=(back, back), dims=(1, 2))

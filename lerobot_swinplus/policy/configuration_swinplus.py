@@ -74,7 +74,9 @@ class SwinPlusConfig(PreTrainedConfig):
         num_heads: attention heads per stage.
         window_size: window side in tokens.
         shift_size: cyclic shift in tokens; None = ceil(window_size / 2) as the paper argues
-            (a shift of floor(W/2) would reproduce the original grouping after two blocks).
+            (a shift of floor(W/2) would reproduce the original grouping after two blocks). 0 turns
+            the shifts off (Table 4's shift-off row): the same blocks, heads, loss weights and
+            padding mask, no roll, so only the augmentation the shifts give is taken away.
         mlp_ratio: hidden width of each block's MLP relative to the stage dim.
         dropout: dropout inside each Action model head, on its flattened tokens and on its hidden
             layer; the backbones have no dropout of their own besides `attn_dropout`.
@@ -203,8 +205,8 @@ class SwinPlusConfig(PreTrainedConfig):
                 )
         if self.window_size < 1:
             raise ValueError(f"`window_size` must be >= 1, got {self.window_size}")
-        if self.shift_size is not None and not (0 < self.shift_size < max(self.window_size, 2)):
-            raise ValueError(f"`shift_size` must be in (0, window_size), got {self.shift_size}")
+        if self.shift_size is not None and not (0 <= self.shift_size < max(self.window_size, 2)):
+            raise ValueError(f"`shift_size` must be in [0, window_size), got {self.shift_size}")
         for stage, (dim, heads, depth) in enumerate(
             zip(self.embed_dims, self.num_heads, self.depths, strict=True)
         ):
