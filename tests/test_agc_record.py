@@ -128,6 +128,10 @@ def test_dagger_presses_the_policy_with_probability_one_minus_beta(tmp_path: Pat
             assert CLASS_OF[ale_id] == choice, f"decision {k}"
     labels = read_trajectory(trajectory_path(tmp_path / "dagger", GAME, 0)).action[:-1]
     assert set(labels.tolist()) <= PAPER_IDS | {NOOP} and (labels != NOOP).sum() >= 30
+    # On-policy agreement: the policy's presses on labelled states, against the labels written.
+    mine = [k for k, who in enumerate(actors) if who == "policy" and labels[k] != NOOP]
+    assert s["policy_labelled"] == len(mine) > 0
+    assert s["policy_agreed"] == sum(int(pressed[k] == labels[k]) for k in mine)
 
     record(GAME, 1, tmp_path / "plain", seed=4, **kw)
     record(GAME, 1, tmp_path / "beta1", seed=4, policy=ckpt, beta=1.0, **kw)

@@ -126,6 +126,11 @@ def test_main_job_tiny(tmp_path: Path) -> None:
     report = (out / "report.md").read_text()
     assert "| swinplus | 2 |" in report and "| expert | 2 |" in report and "Held-out accuracy" in report
     assert "| 1 |" in report  # the DAgger round's row
+    # The on-policy agreement: the checkpoint played seed 2000, the expert labelled what it reached.
+    on = info["onpolicy"]
+    assert on["episodes"] == 1 and on["seed"] == 2000 and on["actors"] == {"policy": 100}
+    assert 0 < on["policy_labelled"] < 100 and 0.0 <= on["policy_agreement"] <= 1.0
+    assert f"| the policy's own (seeds 2000..2000) | {on['policy_labelled']} |" in report
     assert (out / "curves.png").stat().st_size > 0 and (out / "scores.png").stat().st_size > 0
 
     # The console: every stage's start and end line, then the score table.
@@ -157,6 +162,7 @@ STAGES = (
     "train round 1",
     "held-out accuracy",
     "evaluate",
+    "on-policy agreement",
     "report",
 )
 

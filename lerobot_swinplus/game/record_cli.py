@@ -160,6 +160,7 @@ def overall_summary(episodes: list[dict[str, Any]]) -> dict[str, Any]:
     decisions = sum(s["decisions"] for s in episodes)
     frozen = sum(s["frozen"] for s in episodes)
     frames = sum(s["training_frames"] for s in episodes)
+    labelled = sum(s["policy_labelled"] for s in episodes)
     return {
         "episodes": len(scores),
         "mean_score": sum(scores) / len(scores),
@@ -168,6 +169,8 @@ def overall_summary(episodes: list[dict[str, Any]]) -> dict[str, Any]:
         "frozen": frozen,
         "training_frames": frames,
         "actors": dict(sorted(actors.items())),
+        "policy_labelled": labelled,
+        "policy_agreement": sum(s["policy_agreed"] for s in episodes) / labelled if labelled else None,
     }
 
 

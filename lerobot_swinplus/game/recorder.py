@@ -64,7 +64,7 @@ from dataset_tools.agc_layout import (
     write_trajectory_text,
 )
 
-from .expert.episodes import labelled_actor, make_env, run_episode
+from .expert.episodes import POLICY, labelled_actor, make_env, run_episode
 from .expert.planner import LookaheadPlanner
 from .play import PolicyPlayer
 
@@ -210,6 +210,7 @@ class Recorder:
         pressed: list[tuple[int, str, int]] = []
         frozen_flags: list[int | None] = []
         score, reward_in, terminal = 0, 0, False
+        agreed = labelled = 0  # the policy's presses on labelled states, and those equal to the label
         start = time.perf_counter()
         bar = tqdm(
             total=s.max_steps,
@@ -231,6 +232,8 @@ class Recorder:
                 rows.append(AgcRow(frame=k, reward=reward_in, score=score, terminal=False, action=label))
                 pressed.append((k, d.actor, d.ale_action))
                 frozen_flags.append(d.label)
+                if d.actor == POLICY and d.label is not None:
+                    labelled, agreed = labelled + 1, agreed + (d.action == d.label)
                 reward_in = int(d.reward)
                 score += reward_in
                 terminal = d.terminated
@@ -265,6 +268,10 @@ class Recorder:
             "noise": s.noise,
             "policy": s.policy,
             "beta": s.beta,
+            # On-policy agreement: how often the policy pressed what the expert would have, on the
+            # (unfrozen) states the policy itself reached.
+            "policy_labelled": labelled,
+            "policy_agreed": agreed,
             "terminated": terminal,
             "seconds": round(time.perf_counter() - start, 2),
         }

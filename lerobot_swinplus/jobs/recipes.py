@@ -37,6 +37,9 @@ class Recipe:
     # `fast_training_args()`: bf16 autocast and the compiled training step where the hardware has bf16.
     # The same model and updates within rounding; the compilation costs ~80 s per lerobot-train run.
     fast_training: bool = True
+    # Episodes the last checkpoint plays (seeds ONPOLICY_SEED..) while the expert labels every state it
+    # reaches: the on-policy agreement of the report (0: not measured).
+    onpolicy_episodes: int = 10
 
     @property
     def effective_batch_size(self) -> int:
@@ -54,6 +57,8 @@ class Recipe:
         ):
             if getattr(self, name) < 1:
                 raise ValueError(f"`{name}` must be >= 1, got {getattr(self, name)}")
+        if self.onpolicy_episodes < 0:
+            raise ValueError(f"`onpolicy_episodes` must be >= 0, got {self.onpolicy_episodes}")
         if self.epochs <= 0:
             raise ValueError(f"`epochs` must be > 0, got {self.epochs}")
         if self.dagger_expert_episodes is not None and not 1 <= self.dagger_expert_episodes <= self.episodes:
@@ -178,6 +183,7 @@ SCALES = {
         dagger_steps=3,
         workers=1,
         fast_training=False,  # a few steps: compiling would cost more than it saves
+        onpolicy_episodes=1,
     ),
 }
 

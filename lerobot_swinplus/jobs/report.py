@@ -125,6 +125,33 @@ def _watch_lines(watch: dict[str, Any]) -> list[str]:
     return lines
 
 
+def _onpolicy_lines(info: dict[str, Any]) -> list[str]:
+    """Agreement with the expert on the expert's states (held out) and on the policy's own states."""
+    on = info.get("onpolicy")
+    if not on or on["policy_agreement"] is None:
+        return []
+    seeds = f"seeds {on['seed']}..{on['seed'] + on['episodes'] - 1}"
+    scores = on["scores"]
+    return [
+        "## Agreement with the expert on the policy's own states",
+        "",
+        f"The last checkpoint played {on['episodes']} games ({seeds}, outside the evaluation's) through "
+        "`agc-record --policy --beta 0`: the policy pressed every button while the expert labelled each "
+        "state it reached (frozen boards left out). Where imitation compounds its errors, the policy's "
+        "own states are where it agrees less.",
+        "",
+        "| states | decisions | agreement with the expert |",
+        "|---|---|---|",
+        f"| the expert's (held-out episode), selected head | {info['heldout']['frames']} | "
+        f"{info['heldout']['selected']:.3f} |",
+        f"| the policy's own ({seeds}) | {on['policy_labelled']} | {on['policy_agreement']:.3f} |",
+        "",
+        f"Its scores in those games: mean {np.mean(scores):.1f} +- {np.std(scores):.1f} "
+        f"({min(scores):.0f}-{max(scores):.0f}).",
+        "",
+    ]
+
+
 def _score_row(name: str, st: dict[str, float]) -> str:
     return f"| {name} | {st['n']} | {st['mean']:.1f} | {st['std']:.1f} | {st['min']:.0f} | {st['max']:.0f} |"
 
@@ -206,6 +233,7 @@ def write_report(out: Path, info: dict[str, Any]) -> Path:
         + " | ".join(f"{v:.3f}" for v in info["heldout"]["heads"].values())
         + f" | {info['heldout']['mean']:.3f} | {info['heldout']['selected']:.3f} |",
         "",
+        *_onpolicy_lines(info),
         "## Game score",
         "",
         f"Protocol: {info['protocol']}.",

@@ -48,6 +48,7 @@ from ..console import Stage, shown
 from ..recipes import SCALES, Recipe, merge_policy_args
 from ..run_folder import STATE_FILE, Job, changed_flags, flag_values
 from .evaluate_stages import evaluate_stage, watch_stage
+from .record_stages import onpolicy_stage
 from .report_stage import report_stage, score_table
 from .train_stages import behaviour_cloning_stage, dagger_round_stage, heldout_stage
 
@@ -78,6 +79,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="expert episodes kept beside the DAgger episodes in a round's data (default: the scale's)",
     )
     p.add_argument("--eval-episodes", type=int, default=30)
+    p.add_argument(
+        "--onpolicy-episodes",
+        type=int,
+        help="episodes the checkpoint plays while the expert labels its states, for the on-policy "
+        "agreement (0: skip; default: the scale's)",
+    )
     p.add_argument("--eval-batch-size", type=int, default=30, help="lerobot-eval's --eval.batch_size")
     p.add_argument("--expert-episodes", type=int, help="expert baseline episodes (default: all eval seeds)")
     p.add_argument(
@@ -129,6 +136,7 @@ def recipe_from(args: argparse.Namespace) -> Recipe:
         "noise": args.noise,
         "noop_max": args.noop_max,
         "keep_frozen": args.keep_frozen or None,
+        "onpolicy_episodes": args.onpolicy_episodes,
     }
     recipe = replace(recipe, **{k: v for k, v in overrides.items() if v is not None})
     if args.epochs is not None and args.steps is None:
@@ -150,6 +158,7 @@ _AT_LEAST = {
     "expert_episodes": 1,
     "max_episode_steps": 1,
     "noop_max": 0,
+    "onpolicy_episodes": 0,
 }
 
 
@@ -230,10 +239,11 @@ def run_job(job: Job, command: str) -> Path:
         ckpt = dagger_round_stage(job, r, ckpt)
     heldout = heldout_stage(job, ckpt, split)
     scores = evaluate_stage(job, ckpt)
+    onpolicy = onpolicy_stage(job, ckpt)
     with Stage("report", "filmstrips, action distribution, plots, report.md") as stage:
         watch = watch_stage(job, ckpt, scores)
         job.timings["total_s"] = job.total_s()
-        path = report_stage(job, ckpt, heldout, scores, watch, expert, split, command)
+        path = report_stage(job, ckpt, heldout, onpolicy, scores, watch, expert, split, command)
         stage.done(shown(path))
     return path
 

@@ -30,6 +30,9 @@ TRAIN_PHASES = (0, 1, 2)
 # Round r of DAgger records with seeds DAGGER_SEED + 100 r + i.
 DAGGER_SEED = 10_000
 
+# The on-policy episodes' seeds: apart from the evaluation's 1000.. and the recordings' (0.., 500, 10000..).
+ONPOLICY_SEED = 2000
+
 
 def record_command(
     root: Path, episodes: int, seed: int, recipe: Recipe, *extra: str, progress: bool = True
@@ -165,6 +168,35 @@ def dagger_stage(job: Job, r: int, ckpt: Path) -> dict:
         )
     job.timed("dagger_record", t0)
     return job.complete(f"dagger_round{r}", summary)
+
+
+def onpolicy_stage(job: Job, ckpt: Path) -> dict | None:
+    """The last checkpoint plays `onpolicy_episodes` games (seeds ONPOLICY_SEED..) while the expert
+    labels every state it reaches (agc-record --policy --beta 0): how often the policy presses what the
+    expert would on its own states, against the held-out accuracy on the expert's states. None when the
+    recipe plays none."""
+    episodes = job.recipe.onpolicy_episodes
+    if episodes == 0:
+        return None
+    if (done := job.result("onpolicy")) is not None:
+        return done
+    root = job.out / "onpolicy"
+    job.clear(root)
+    t0 = time.perf_counter()
+    log = job.logs / "onpolicy.log"
+    seeds = f"seeds {ONPOLICY_SEED}..{ONPOLICY_SEED + episodes - 1}"
+    what = f"agc-record --policy <checkpoint> --beta 0, {episodes} episodes on {seeds}, the expert labelling"
+    with Stage("on-policy agreement", what, log, bar_progress) as stage:
+        cmd = record_command(root, episodes, ONPOLICY_SEED, job.recipe, "--policy", str(ckpt), "--beta", "0")
+        summary = read_record_summary(run(cmd, log, threads=1))
+        summary["seed"] = ONPOLICY_SEED
+        agreement = summary["policy_agreement"]
+        stage.done(
+            f"agreement {'n/a' if agreement is None else f'{agreement:.3f}'} on {summary['policy_labelled']} "
+            f"labelled states, policy mean score {summary['mean_score']:.0f}"
+        )
+    job.timed("onpolicy", t0)
+    return job.complete("onpolicy", summary)
 
 
 def rollback(root: Path, game: str, keep: int) -> None:

@@ -67,6 +67,7 @@ def report_stage(
     job: Job,
     ckpt: Path,
     heldout: dict,
+    onpolicy: dict | None,
     scores: dict[str, list[float]],
     watch: dict,
     expert: dict | None,
@@ -96,6 +97,7 @@ def report_stage(
         "rounds": job.rounds,
         "checkpoint": str(ckpt.relative_to(out)),
         "heldout": heldout,
+        "onpolicy": onpolicy,
         "protocol": "ALE MsPacman-v5 through `lerobot-eval --env.type=atari`: frameskip 4, sticky actions "
         "0.25, episodes to game over (or the env's max_episode_steps); "
         f"seeds {seeds[0]}..{seeds[-1]}, one per episode; random and expert agents use the same env and seeds",
