@@ -104,9 +104,9 @@ def test_expert_reference_taken_from_a_main_job_report(tmp_path: Path) -> None:
         table4_cells.reference_expert(report, [1002, 1003])
 
 
-def test_results_page_has_the_table4_layout(tmp_path: Path) -> None:
-    cells = [cell(b, s, 0.4, [60.0, 60.0]) for b in table4_cells.BACKBONES for s in (1, 2, 3)]
-    info = {
+def results_info(cells: list[dict]) -> dict:
+    """What swinplus-table4 keeps in results.json around its cells."""
+    return {
         "command": "swinplus-table4",
         "machine": "m",
         "wall_s": 60,
@@ -124,6 +124,11 @@ def test_results_page_has_the_table4_layout(tmp_path: Path) -> None:
         "reference": {n: {"n": 2, "max": 9, "mean": 5, "std": 1} for n in ("random", "expert")},
         "reference_scores": {"random": [4.0, 6.0], "expert": [4.0, 6.0]},
     }
+
+
+def test_results_page_has_the_table4_layout(tmp_path: Path) -> None:
+    cells = [cell(b, s, 0.4, [60.0, 60.0]) for b in table4_cells.BACKBONES for s in (1, 2, 3)]
+    info = results_info(cells)
     results.render(info, tmp_path, None)
     text = (tmp_path / "results.md").read_text()
     for b in table4_cells.BACKBONES:
@@ -236,3 +241,36 @@ def test_every_input_is_checked_before_the_output_is_touched(mspacman_dataset: P
         assert sorted(p.name for p in out.iterdir()) == ["results.md"], argv
     with pytest.raises(SystemExit, match="results.json does not exist"):
         cli.main(["--output", str(tmp_path / "empty"), "--render-only"])
+
+
+def test_the_shift_off_row_is_optional_and_decided_when_it_ran(tmp_path: Path) -> None:
+    """`--backbones ...,swinplus-noshift` adds Swin+ with `--policy.shift_size=0` (same backbone, same
+    playing flags) as a fifth row with its own claim; without it the paper's four still make the page."""
+    assert table4_cells.policy_args("playing", "swinplus-noshift") == (
+        *table4_cells.policy_args("playing", "swinplus"),
+        "--policy.shift_size=0",
+    )
+    accs = {**PAPER_ACCS, "swinplus-noshift": [0.86, 0.87, 0.88]}
+    rng = np.random.default_rng(1)
+    cells = table(PAPER_ACCS, PAPER_MEANS, noise=5)
+    # The same game seeds as Swin+'s, 200 points lower per game: the shifts' effect, clearly separated.
+    swinplus = [c for c in cells if c["backbone"] == "swinplus"]
+    cells += [
+        cell(
+            "swinplus-noshift",
+            c["seed"],
+            accs["swinplus-noshift"][c["seed"] - 1],
+            [s - 200 + rng.normal(0, 5) for s in c["scores"]],
+        )
+        for c in swinplus
+    ]
+    summary = {b: claims.summarise(cells, b) for b in table4_cells.ROWS}
+    (shifts,) = [line for line in claims.comparisons(summary, cells) if "shifts act as augmentation" in line]
+    assert "**agrees**" in shifts and "Swin+ - Swin+ (shifts off) +200" in shifts
+    without = [c for c in cells if c["backbone"] != "swinplus-noshift"]
+    summary4 = {b: claims.summarise(without, b) for b in table4_cells.BACKBONES}
+    assert not any("shifts act" in line for line in claims.comparisons(summary4, without))
+    results.render(results_info(cells), tmp_path, None)
+    text = (tmp_path / "results.md").read_text()
+    assert f"| {results.LABELS['swinplus-noshift']} |" in text and "| - % | - | - |" in text
+    assert "- swinplus-noshift: seed 1:" in text and "shifts act as augmentation" in text

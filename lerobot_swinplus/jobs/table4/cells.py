@@ -42,21 +42,28 @@ GAME_SEED_MODES = ("spread", "same")
 
 CELL_FILE = "cell.json"
 
+# The paper's four rows, each a `--policy.backbone`.
 BACKBONES = ("swinplus", "swin", "vit", "dt")
+# Rows beyond the paper's, each a backbone and the flags that make it: Swin+ with its shifts off (the
+# same blocks, heads, loss and padding mask, no roll) separates the shifts' augmentation from the conv
+# encoder and the padding mask (issue 24). Optional: run with `--backbones ...,swinplus-noshift`.
+VARIANTS = {"swinplus-noshift": ("swinplus", ("--policy.shift_size=0",))}
+ROWS = BACKBONES + tuple(VARIANTS)
 
 # Minutes one cell took (train + eval, one thread, two cells side by side on the 2-core machine), mean
 # of the three seeds in the 2026-12 re-run's cell.json files: the longest cells start first, so the
 # last one does not run alone at the end (seed-major order left DT alone for its last ~20 minutes).
-CELL_MINUTES = {"swinplus": 17.7, "swin": 17.0, "vit": 26.6, "dt": 32.3}
+CELL_MINUTES = {"swinplus": 17.7, "swin": 17.0, "vit": 26.6, "dt": 32.3, "swinplus-noshift": 17.7}
 
 
-def policy_args(recipe: str, backbone: str) -> tuple[str, ...]:
-    """The `--policy.*` flags of a cell: the playing recipe's that `backbone` accepts, or none beyond
-    the backbone (the config's defaults are Table 3's)."""
+def policy_args(recipe: str, row: str) -> tuple[str, ...]:
+    """The `--policy.*` flags of a cell: the playing recipe's that the row's backbone accepts, or none
+    beyond the backbone (the config's defaults are Table 3's), then the row's own (VARIANTS)."""
     if recipe not in POLICY_RECIPES:
         raise ValueError(f"`policy_recipe` must be one of {POLICY_RECIPES}, got {recipe!r}")
+    backbone, own = VARIANTS.get(row, (row, ()))
     extra = playing_policy_args(backbone) if recipe == "playing" else ()
-    return (f"--policy.backbone={backbone}", *extra)
+    return (f"--policy.backbone={backbone}", *extra, *own)
 
 
 def job_order(backbones: list[str], seeds: list[int]) -> list[tuple[str, int]]:
@@ -94,7 +101,8 @@ def train_one(args: argparse.Namespace, backbone: str, seed: int, steps: int, ga
     flags = policy_args(args.policy_recipe, backbone)
     t0 = time.perf_counter()
     name = f"{backbone} seed {seed}"
-    train_what = f"lerobot-train --policy.backbone={backbone} --seed={seed}, {steps} steps"
+    shown_flags = " ".join((flags[0], *VARIANTS.get(backbone, (backbone, ()))[1]))
+    train_what = f"lerobot-train {shown_flags} --seed={seed}, {steps} steps"
     with Stage(f"{name}: train", train_what, logs / "train.log", train_progress) as stage:
         text = run(
             train_command(

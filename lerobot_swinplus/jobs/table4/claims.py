@@ -16,7 +16,13 @@ import numpy as np
 # Standard errors a difference must exceed before a claim is called either way (about a 95 % test).
 SEPARATION = 2.0
 AGREES, DISAGREES, UNSEPARATED = "agrees", "does not agree", "not separated"
-NAMES = {"swinplus": "Swin+", "swin": "Swin", "vit": "ViT", "dt": "DT"}
+NAMES = {
+    "swinplus": "Swin+",
+    "swin": "Swin",
+    "vit": "ViT",
+    "dt": "DT",
+    "swinplus-noshift": "Swin+ (shifts off)",
+}
 
 
 def summarise(cells: list[dict], backbone: str) -> dict:
@@ -134,9 +140,17 @@ def comparisons(summary: dict[str, dict], cells: list[dict]) -> list[str]:
         score,
         "score",
     )
+    if "swinplus-noshift" in summary:
+        claim(
+            "The shifts act as augmentation: Swin+ scores more than the same blocks, conv encoder and "
+            "padding mask with the shifts off (not a claim of the paper's table, its explanation)",
+            [("swinplus", "swinplus-noshift")],
+            score,
+            "score",
+        )
     # A best episode is one draw from the tail: no standard error, so it is called on the plain
     # comparison and said to be weak evidence.
-    best = {b: summary[b]["best"] for b in NAMES}
+    best = {b: summary[b]["best"] for b in ("swinplus", "swin", "vit", "dt")}
     rivals = max(best[b] for b in ("swin", "vit", "dt"))
     called = verdict(best["swinplus"] - rivals, 0.0)
     out.append(

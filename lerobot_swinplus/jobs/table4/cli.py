@@ -49,6 +49,7 @@ from .cells import (
     EVAL_SPLIT,
     GAME_SEED_MODES,
     POLICY_RECIPES,
+    ROWS,
     cell_game_seeds,
     job_order,
     reference_expert,
@@ -81,7 +82,12 @@ def build_parser() -> argparse.ArgumentParser:
         "decision) and use them as the dataset",
     )
     parser.add_argument("--output", type=Path, default=Path("runs/table4"))
-    parser.add_argument("--backbones", default=",".join(BACKBONES), help="comma-separated subset")
+    parser.add_argument(
+        "--backbones",
+        default=",".join(BACKBONES),
+        help=f"comma-separated rows: the paper's {', '.join(BACKBONES)} (default), and "
+        f"{', '.join(ROWS[len(BACKBONES) :])} (Swin+ with its shifts off)",
+    )
     parser.add_argument("--seeds", default="1,2,3", help="training seeds, comma-separated (>= 3 for Table 4)")
     parser.add_argument(
         "--policy-recipe",
@@ -141,9 +147,9 @@ def check_inputs(args: argparse.Namespace, backbones: list[str], seeds: list[int
     """Refuse every bad input before anything is written or deleted (`--overwrite` included) and before
     the first cell trains: the flags, the dataset (or the AGC release) and the reference report.
     Returns each training seed's game seeds."""
-    unknown = set(backbones) - set(BACKBONES)
+    unknown = set(backbones) - set(ROWS)
     if unknown or not backbones:
-        raise _fail(f"unknown backbone(s) {sorted(unknown)}; choose from {', '.join(BACKBONES)}")
+        raise _fail(f"unknown backbone(s) {sorted(unknown)}; choose from {', '.join(ROWS)}")
     if args.steps is not None and args.epochs is not None:
         raise _fail("pass --steps or --epochs, not both")
     for name in ("steps", "epochs", "batch_size", "eval_episodes", "jobs", "max_episode_steps"):

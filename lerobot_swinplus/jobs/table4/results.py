@@ -11,7 +11,7 @@ import numpy as np
 
 from ..recipes import SCALES
 from ..report import plot_scores
-from .cells import BACKBONES, EVAL_SPLIT
+from .cells import BACKBONES, EVAL_SPLIT, ROWS
 from .claims import comparisons, summarise
 
 logger = logging.getLogger("swinplus-table4")
@@ -21,6 +21,7 @@ LABELS = {
     "swin": "Preprocessor + Swin Transformer + Action model",
     "vit": "Preprocessor + Vision Transformer + Action model",
     "dt": "Preprocessor + Decision Transformer + Action model",
+    "swinplus-noshift": "Preprocessor + Swin Transformer+ with its shifts off + Action model (ablation)",
 }
 
 # Table 4 of the paper: accuracy (%), best evaluation score, average evaluation score.
@@ -39,7 +40,7 @@ def plot_learning_curves(cells: list[dict], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, (ax_l, ax_a) = plt.subplots(1, 2, figsize=(12, 4.5))
-    for i, backbone in enumerate(BACKBONES):
+    for i, backbone in enumerate(ROWS):
         for cell in (c for c in cells if c["backbone"] == backbone):
             steps = [r["step"] for r in cell["curves"]]
             label = backbone if cell["seed"] == min(c["seed"] for c in cells) else None
@@ -100,8 +101,8 @@ def write_results(path: Path, plots: str, info: dict) -> None:
         "Best (paper) | Avg. (paper) |",
         "|---|---|---|---|---|---|---|",
     ]
-    for b in BACKBONES:
-        p = PAPER[b]
+    for b in s:
+        p = PAPER.get(b, ("-", "-", "-"))
         lines.append(
             f"| {LABELS[b]} | {100 * s[b]['acc_mean']:.1f} ± {100 * s[b]['acc_std']:.1f} % | "
             f"{s[b]['best']:.0f} | {s[b]['avg_mean']:.1f} ± {s[b]['avg_std']:.1f} | {p[0]} % | {p[1]} | {p[2]} |"
@@ -117,7 +118,7 @@ def write_results(path: Path, plots: str, info: dict) -> None:
         "Per training seed (held-out accuracy / mean score):",
         "",
     ]
-    for b in BACKBONES:
+    for b in s:
         cells = [c for c in info["cells"] if c["backbone"] == b]
         per = ", ".join(f"seed {c['seed']}: {c['heldout']:.3f} / {np.mean(c['scores']):.1f}" for c in cells)
         lines.append(f"- {b}: {per}")
@@ -178,11 +179,12 @@ def _stuck_backbones(cells: list[dict]) -> list[str]:
         mine = [c["curves"][-1] for c in cells if c["backbone"] == backbone and c["curves"]]
         return [v for r in mine for k, v in r.items() if k.startswith("loss_h")]
 
-    distinct = {b: {x for c in cells if c["backbone"] == b for x in c["scores"]} for b in BACKBONES}
+    rows = [b for b in ROWS if any(c["backbone"] == b for c in cells)]
+    distinct = {b: {x for c in cells if c["backbone"] == b for x in c["scores"]} for b in rows}
     stuck = {b: v for b, v in distinct.items() if len(v) == 1}
     if not stuck:
         return []
-    losses = ", ".join(f"{b} {np.mean(x):.2f}" for b in BACKBONES if (x := last_head_losses(b)))
+    losses = ", ".join(f"{b} {np.mean(x):.2f}" for b in rows if (x := last_head_losses(b)))
     return [
         "",
         f"{', '.join(f'`{b}`' for b in stuck)} scored exactly "
@@ -216,16 +218,16 @@ def _policy_line(info: dict) -> str:
 def render(info: dict, output: Path, docs: Path | None) -> None:
     """Plots and results.md from a results.json's content (`--render-only` re-runs just this)."""
     cells = info["cells"]
-    backbones = [b for b in BACKBONES if any(c["backbone"] == b for c in cells)]
+    backbones = [b for b in ROWS if any(c["backbone"] == b for c in cells)]
     plots_dir = output / "plots"
     plots_dir.mkdir(exist_ok=True)
     plot_learning_curves(cells, plots_dir / "curves.png")
     by_agent = {b: [s for c in cells if c["backbone"] == b for s in c["scores"]] for b in backbones}
     plot_scores({**by_agent, **info["reference_scores"]}, plots_dir / "scores.png")
-    if set(backbones) != set(BACKBONES):
-        logger.info("not every backbone ran: no results.md (the plots are in %s)", plots_dir)
+    if not set(BACKBONES) <= set(backbones):
+        logger.info("not every backbone of the paper ran: no results.md (the plots are in %s)", plots_dir)
         return
-    info["summary"] = {b: summarise(cells, b) for b in BACKBONES}
+    info["summary"] = {b: summarise(cells, b) for b in backbones}
     write_results(output / "results.md", "plots", info)
     if docs:
         shutil.copytree(plots_dir, docs / "results", dirs_exist_ok=True)
