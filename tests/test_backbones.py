@@ -164,6 +164,59 @@ def test_dt_inference_context_matches_training_layout() -> None:
     assert policy.select_action({"observation.image": frames[1]}).item() == direct.item()
 
 
+def test_dt_action_dropout_as_trained_and_as_played() -> None:
+    """`dt_action_dropout` against the copycat problem: in training a share of the context's past
+    actions is withheld (embedded as the action pad token), none in play below 1.0; at 1.0 every
+    action is withheld both ways, so the logits no longer depend on the actions at all, and the
+    context played step by step is the context trained on."""
+    torch.manual_seed(0)
+    with pytest.raises(ValueError, match="`dt_action_dropout` must be in \\[0, 1\\], got 1.5"):
+        make_config("dt", dt_action_dropout=1.5)
+    half = SwinPlusPolicy(make_config("dt", dt_action_dropout=0.5))
+    actions = torch.randint(0, 4, (2000, 4))
+    withheld = half.train().withheld(actions)
+    assert 0.45 < (withheld == -1).float().mean().item() < 0.55
+    assert torch.equal(withheld[withheld >= 0], actions[withheld >= 0])
+    assert torch.equal(half.eval().withheld(actions), actions)  # play shows the policy's own actions
+    # A withheld action is the action pad token: the same input tokens as a padded step's action.
+    backbone = half.model.backbone
+    frames, returns, acts, pad = half.dt_training_inputs(make_batch(half.config, b=2))
+    step = backbone.tokens(frames, returns, torch.full_like(acts, -1), pad)
+    torch.testing.assert_close(
+        step[:, 2::3],
+        backbone.norm(backbone.pad_tokens[2] + backbone.timestep_embed[:, :-1]).expand_as(step[:, 2::3]),
+    )
+
+    cfg = make_config("dt", dt_action_dropout=1.0, inference_head="mean")
+    policy = SwinPlusPolicy(cfg).eval()
+    batch = make_batch(cfg, b=2)
+    other = {**batch, "action": (batch["action"] + 1) % 4}
+    for mode in (policy.train, policy.eval):
+        mode()
+        inputs = policy.model_inputs(batch)
+        assert bool((inputs[2] == -1).all())
+    policy.eval()
+    for a, b in zip(policy.head_logits(batch), policy.head_logits(other), strict=True):
+        torch.testing.assert_close(a, b, rtol=0, atol=0)
+    # Played step by step, the context is the trained one: the same frames, pad and withheld actions.
+    k = cfg.dt_context
+    screens = torch.randn(k, 1, 3, *cfg.input_size)
+    policy.reset()
+    for f in screens[:-1]:
+        policy.select_action({"observation.image": f})
+    played = policy.dt_inference_inputs(screens[-1])
+    trained = policy.model_inputs(
+        {
+            "observation.image": screens[:, 0][None],
+            "observation.image_is_pad": torch.zeros(1, k, dtype=torch.bool),
+            "action": torch.randint(0, 4, (1, k, 1)),
+            "next.reward": torch.zeros(1, len(cfg.reward_delta_indices), 1),
+        }
+    )
+    assert torch.equal(played[0], trained[0]) and torch.equal(played[2], trained[2])
+    assert torch.equal(played[3], trained[3])
+
+
 @pytest.mark.parametrize("backbone", BACKBONES)
 def test_save_load_round_trip(backbone: str, tmp_path: Path) -> None:
     torch.manual_seed(0)

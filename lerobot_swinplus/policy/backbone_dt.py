@@ -64,7 +64,8 @@ class DecisionTransformerBackbone(nn.Module):
         Args:
             frames: `(B, K, C, H, W)` preprocessed frames, oldest first; the last is the current one.
             returns: `(B, K)` scaled returns-to-go.
-            actions: `(B, K)` int64 actions taken at each step (the last one is ignored).
+            actions: `(B, K)` int64 actions taken at each step (the last one is ignored); -1 where the
+                action is withheld (`dt_action_dropout`), which embeds as the action pad token.
             pad: `(B, K)` bool, True where the step lies before the episode start.
         """
         b, k = frames.shape[:2]
@@ -73,6 +74,7 @@ class DecisionTransformerBackbone(nn.Module):
         s = self.state_proj(self.frame_encoder(frames.flatten(0, 1)).flatten(1)).view(b, k, -1)
         r = self.return_embed(returns[..., None].float())
         a = self.action_embed(actions.long().clamp_min(0))
+        a = torch.where((actions < 0)[..., None], self.pad_tokens[2], a)
         step = torch.stack([r, s, a], dim=2)  # (B, K, 3, dim)
         step = torch.where(pad[:, :, None, None], self.pad_tokens, step) + self.timestep_embed[:, :, None]
         return self.norm(step.flatten(1, 2)[:, :-1])

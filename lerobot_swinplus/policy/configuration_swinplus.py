@@ -98,6 +98,10 @@ class SwinPlusConfig(PreTrainedConfig):
         dt_return_horizon: the `dt` return-to-go of step t is the sum of the next
             `dt_return_horizon` rewards (a horizon-truncated return, see docs/backbones.md).
         dt_return_scale: returns-to-go are divided by this before they are embedded.
+        dt_action_dropout: probability that a past action of the `dt` context is withheld in training
+            (shown as the action pad token), against the copycat problem: a context of the expert's
+            actions lets the model copy the last one. 1.0 withholds every action, in training and in
+            play (no action tokens in effect); below 1 play shows the policy's own actions.
         n_obs_steps: frames the image backbones see, the current one and the `n_obs_steps - 1`
             before it, stacked along the channels (1 = the paper's single frame). In training they
             come from lerobot's delta indices, in the game from a queue kept by `select_action`
@@ -159,6 +163,7 @@ class SwinPlusConfig(PreTrainedConfig):
     dt_heads: int = 4
     dt_return_horizon: int = 32
     dt_return_scale: float = 100.0
+    dt_action_dropout: float = 0.0
 
     # Filled from the dataset's `action` feature.
     action_names: list[str] = field(default_factory=list)
@@ -220,6 +225,8 @@ class SwinPlusConfig(PreTrainedConfig):
         for dim, heads in (("vit_dim", "vit_heads"), ("dt_dim", "dt_heads")):
             if getattr(self, dim) % getattr(self, heads):
                 raise ValueError(f"`{heads}`={getattr(self, heads)} must divide `{dim}`={getattr(self, dim)}")
+        if not 0.0 <= self.dt_action_dropout <= 1.0:
+            raise ValueError(f"`dt_action_dropout` must be in [0, 1], got {self.dt_action_dropout}")
         if self.dt_return_scale <= 0:
             raise ValueError(f"`dt_return_scale` must be > 0, got {self.dt_return_scale}")
         for stage in range(1, len(self.embed_dims)):

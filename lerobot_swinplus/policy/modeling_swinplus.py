@@ -193,7 +193,7 @@ class SwinPlusPolicy(PreTrainedPolicy):
         pad = torch.zeros(b, k, dtype=torch.bool, device=frame.device)
         pad[:, :n_pad] = True
         returns = self.target_return.expand(b, k)
-        return torch.stack(frames, 1), returns, torch.stack(actions, 1), pad
+        return torch.stack(frames, 1), returns, self.withheld(torch.stack(actions, 1)), pad
 
     def model_inputs(self, batch: dict[str, Tensor]) -> tuple[Tensor, ...]:
         """The backbone's inputs from a training batch: the image, or dt's context tuple.
@@ -201,8 +201,19 @@ class SwinPlusPolicy(PreTrainedPolicy):
         With `n_obs_steps` > 1 the image arrives as `(B, T, 3, H, W)` and becomes `(B, T * 3, H, W)`.
         """
         if self.config.backbone == "dt":
-            return self.dt_training_inputs(batch)
+            frames, returns, actions, pad = self.dt_training_inputs(batch)
+            return frames, returns, self.withheld(actions), pad
         return (self.image_input(batch[self.config.image_key]),)
+
+    def withheld(self, actions: Tensor) -> Tensor:
+        """`(B, K)` context actions with `dt_action_dropout`'s share set to -1 (withheld): each at
+        random in training, all at 1.0 (in training and in play), none in play below 1."""
+        p = self.config.dt_action_dropout
+        if p >= 1.0:
+            return torch.full_like(actions, -1)
+        if p == 0.0 or not self.training:
+            return actions
+        return actions.masked_fill(torch.rand(actions.shape, device=actions.device) < p, -1)
 
     def image_input(self, image: Tensor) -> Tensor:
         """`(B, 3, H, W)` or `(B, T, 3, H, W)` -> the image backbones' `(B, T * 3, H, W)` input."""
