@@ -21,7 +21,9 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from dataset_tools.agc_errors import AgcError
 from dataset_tools.agc_layout import AGC_FPS
+from dataset_tools.agc_to_lerobot import available_trajectories
 
 from ..game import baseline_cache
 from ..game.atari_env import DEFAULT_FRAMESKIP
@@ -45,6 +47,18 @@ def spacing_args(agc_release: bool) -> list[str]:
     if agc_release:
         return ["--stride", str(DEFAULT_FRAMESKIP)]
     return ["--fps", str(AGC_FPS // DEFAULT_FRAMESKIP)]
+
+
+def agc_release_problem(root: Path) -> str | None:
+    """Why `--agc-root root` cannot be trained on (both jobs check it before any work), or None: it
+    must be an AGC release with >= 2 GAME trajectories, since lerobot-train's eval split holds one out."""
+    try:
+        ids = available_trajectories(root, GAME)
+    except AgcError as e:
+        return f"--agc-root {shown(root)} is not an AGC release: {e}"
+    if len(ids) < 2:
+        return f"--agc-root {shown(root)}: {len(ids)} {GAME} trajectory, need >= 2 (one is held out)"
+    return None
 
 
 def bin_path(name: str) -> str:

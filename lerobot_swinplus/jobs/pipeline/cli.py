@@ -39,11 +39,9 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from dataset_tools.agc_errors import AgcError
-from dataset_tools.agc_to_lerobot import available_trajectories
 from dataset_tools.cli_signals import signals_raise_keyboard_interrupt
 
-from ..commands import GAME, stop_all
+from ..commands import agc_release_problem, stop_all
 from ..console import Stage, shown
 from ..recipes import SCALES, Recipe, merge_policy_args
 from ..run_folder import STATE_FILE, Job, changed_flags, flag_values
@@ -181,14 +179,8 @@ def check_args(args: argparse.Namespace) -> None:
     if args.agc_root:
         if args.dagger_rounds:
             raise _fail("--dagger-rounds needs recorded demonstrations, not --agc-root")
-        try:
-            ids = available_trajectories(args.agc_root, GAME)
-        except AgcError as e:
-            raise _fail(f"--agc-root {args.agc_root} is not an AGC release: {e}") from None
-        if len(ids) < 2:  # lerobot-train's eval split holds one out
-            raise _fail(
-                f"--agc-root {args.agc_root}: {len(ids)} {GAME} trajectory, need >= 2 (one is held out)"
-            )
+        if problem := agc_release_problem(args.agc_root):
+            raise _fail(problem)
     out = args.output.resolve()
     if out.exists() and not out.is_dir():
         raise _fail(f"--output {args.output} is a file, not a folder")

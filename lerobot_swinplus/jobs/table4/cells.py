@@ -50,6 +50,12 @@ BACKBONES = ("swinplus", "swin", "vit", "dt")
 VARIANTS = {"swinplus-noshift": ("swinplus", ("--policy.shift_size=0",))}
 ROWS = BACKBONES + tuple(VARIANTS)
 
+
+def row_backbone(row: str) -> tuple[str, tuple[str, ...]]:
+    """A row's `--policy.backbone` and its own flags beyond the recipe's (VARIANTS; none for the four)."""
+    return VARIANTS.get(row, (row, ()))
+
+
 # Minutes one cell took (train + eval, one thread, two cells side by side on the 2-core machine), mean
 # of the three seeds in the 2026-12 re-run's cell.json files: the longest cells start first, so the
 # last one does not run alone at the end (seed-major order left DT alone for its last ~20 minutes).
@@ -61,7 +67,7 @@ def policy_args(recipe: str, row: str) -> tuple[str, ...]:
     beyond the backbone (the config's defaults are Table 3's), then the row's own (VARIANTS)."""
     if recipe not in POLICY_RECIPES:
         raise ValueError(f"`policy_recipe` must be one of {POLICY_RECIPES}, got {recipe!r}")
-    backbone, own = VARIANTS.get(row, (row, ()))
+    backbone, own = row_backbone(row)
     extra = playing_policy_args(backbone) if recipe == "playing" else ()
     return (f"--policy.backbone={backbone}", *extra, *own)
 
@@ -101,7 +107,7 @@ def train_one(args: argparse.Namespace, backbone: str, seed: int, steps: int, ga
     flags = policy_args(args.policy_recipe, backbone)
     t0 = time.perf_counter()
     name = f"{backbone} seed {seed}"
-    shown_flags = " ".join((flags[0], *VARIANTS.get(backbone, (backbone, ()))[1]))
+    shown_flags = " ".join((flags[0], *row_backbone(backbone)[1]))
     train_what = f"lerobot-train {shown_flags} --seed={seed}, {steps} steps"
     with Stage(f"{name}: train", train_what, logs / "train.log", train_progress) as stage:
         text = run(

@@ -36,10 +36,7 @@ from pathlib import Path
 
 from lerobot.datasets import LeRobotDatasetMetadata
 
-from dataset_tools.agc_errors import AgcError
-from dataset_tools.agc_to_lerobot import available_trajectories
-
-from ..commands import GAME, REPO_ID, bin_path, run, score_stats, spacing_args
+from ..commands import GAME, REPO_ID, agc_release_problem, bin_path, run, score_stats, spacing_args
 from ..console import Stage, shown
 from ..recipes import SCALES
 from ..run_folder import changed_flags, flag_values, write_json_atomic
@@ -159,12 +156,8 @@ def check_inputs(args: argparse.Namespace, backbones: list[str], seeds: list[int
     if args.resume and args.overwrite:
         raise _fail("--resume and --overwrite exclude each other")
     if args.agc_root:
-        try:
-            ids = available_trajectories(args.agc_root, GAME)
-        except AgcError as e:
-            raise _fail(f"--agc-root {shown(args.agc_root)} is not an AGC release: {e}") from None
-        if len(ids) < 2:  # lerobot-train's eval split holds one out
-            raise _fail(f"--agc-root {shown(args.agc_root)}: {len(ids)} {GAME} trajectory, need >= 2")
+        if problem := agc_release_problem(args.agc_root):
+            raise _fail(problem)
     elif not (args.dataset_root / "meta" / "info.json").is_file():
         raise _fail(
             f"--dataset.root {shown(args.dataset_root)} is not a LeRobot dataset (no meta/info.json): run "
