@@ -190,3 +190,6 @@ def test_episode_log_records_what_was_pressed_and_seen(tmp_path) -> None:
         assert log["score"] == pytest.approx(sum(float(r[i]) for r in rewards))
         assert log["snapshot_steps"].tolist() == [0, 10, 20, 30] and not log["finished"]
         assert np.array_equal(log["snapshots"][0], first[i]) and log["snapshots"].shape == (4, 210, 160, 3)
+        # Ms. Pac-Man's intro: no life is lost in 30 decisions, and the RAM is the console's 128 bytes.
+        assert log["lives"].shape == (30,) and len(set(log["lives"].tolist())) == 1 and log["lives"][0] > 0
+        assert log["ram"].shape == (30, 128) and log["ram"].dtype == np.uint8

@@ -142,7 +142,7 @@ class AtariEnv(gym.Env):
         # missing `is_success` as `bool([False, ...])`, i.e. a 100 % success rate.
         info["is_success"] = False
         if self._log is not None:
-            self._log.add(k, float(reward), screen)
+            self._log.add(k, float(reward), screen, int(info.get("lives", 0)), self.ale.getRAM())
             if terminated or truncated:
                 self._save_log(finished=bool(terminated))
         return {"pixels": screen}, float(reward), bool(terminated), bool(truncated), info

@@ -6,10 +6,14 @@ episodes (filmstrips, action distributions) without playing them again.
 One file per seeded episode, `DIR/seed_<seed>.npz`:
     actions         (T,) int8     class index pressed at each decision
     rewards         (T,) float32  reward of each decision
+    lives           (T,) int8     lives left after each decision (ALE's `lives`)
+    ram             (T, 128) uint8 the console RAM after each decision: for analysing what happened
+                                  (`life_ends`), never an input of the policy
     snapshot_steps  (N,) int32    decision index of each snapshot (0 = the screen after reset)
     snapshots       (N, 210, 160, 3) uint8
     finished        ()  bool      the game ended (False: cut by a time limit or the env closed)
 Episodes started without a seed (a vector env's auto-reset after the counted one) are not logged.
+Logs written before `lives` and `ram` existed read without them.
 """
 
 from __future__ import annotations
@@ -29,6 +33,8 @@ class EpisodeLog:
     snapshot_every: int
     actions: list[int] = field(default_factory=list)
     rewards: list[float] = field(default_factory=list)
+    lives: list[int] = field(default_factory=list)
+    ram: list[np.ndarray] = field(default_factory=list)
     snapshot_steps: list[int] = field(default_factory=list)
     snapshots: list[np.ndarray] = field(default_factory=list)
     last_screen: np.ndarray | None = None
@@ -36,9 +42,11 @@ class EpisodeLog:
     def start(self, screen: np.ndarray) -> None:
         self._snap(0, screen)
 
-    def add(self, action: int, reward: float, screen: np.ndarray) -> None:
+    def add(self, action: int, reward: float, screen: np.ndarray, lives: int, ram: np.ndarray) -> None:
         self.actions.append(action)
         self.rewards.append(reward)
+        self.lives.append(lives)
+        self.ram.append(np.array(ram, np.uint8, copy=True))
         self.last_screen = screen
         if len(self.actions) % self.snapshot_every == 0:
             self._snap(len(self.actions), screen)
@@ -54,6 +62,8 @@ class EpisodeLog:
             tmp,
             actions=np.asarray(self.actions, np.int8),
             rewards=np.asarray(self.rewards, np.float32),
+            lives=np.asarray(self.lives, np.int8),
+            ram=np.stack(self.ram).astype(np.uint8) if self.ram else np.zeros((0, 128), np.uint8),
             snapshot_steps=np.asarray(self.snapshot_steps, np.int32),
             snapshots=np.stack(self.snapshots).astype(np.uint8),
             finished=np.asarray(finished),

@@ -54,10 +54,11 @@ class PolicyPlayer:
             action = self.policy.select_action(batch)  # dt extends its context with the press
             self.last_probs = None
         else:
-            probs = self.policy.action_logits(batch).softmax(-1)
+            logits = self.policy.action_logits(batch)
+            probs = logits.softmax(-1)
             self.last_probs = probs[0].numpy()
             if self.sample:
                 action = torch.multinomial(probs, 1, generator=self.generator)
             else:
-                action = probs.argmax(-1, keepdim=True)
+                action = self.policy.press(logits)[:, None]  # as select_action: reverse_margin applies
         return int(self.post(action).reshape(-1)[0])

@@ -120,8 +120,45 @@ def _watch_lines(watch: dict[str, Any]) -> list[str]:
             + "."
         )
         lines.append("")
+    lines += _life_end_lines(watch.get("life_ends"))
     if watch.get("mismatch"):
         lines += [f"Warning: the env's episode logs and lerobot-eval disagree on {watch['mismatch']}.", ""]
+    return lines
+
+
+def _life_end_lines(ends: dict[str, Any] | None) -> list[str]:
+    """What ended each of the policy's lives (`game/life_ends.py`), from the env's episode logs."""
+    if not ends:
+        return []
+    th = ends["thresholds"]
+    lines = [
+        "## What ended each life",
+        "",
+        f"The policy lost {ends['lives_lost']} lives in its {ends['games']} games; "
+        f"{ends['games_to_the_step_limit']} game(s) reached the step limit with lives left. A ghost takes "
+        "every life; what the player did before the catch (read from the episode logs' RAM, which the "
+        f"policy never sees): *stalled* = no points in the {th['stall_decisions']} decisions before it "
+        f"(walking emptied corridors), *dithering* = >= {th['dither_reversals']} heading reversals in the "
+        f"last {th['dither_decisions']}, else *caught while scoring*.",
+        "",
+        "| what ended the life | lives | share | median decisions lived | median points in that life |",
+        "|---|---|---|---|---|",
+    ]
+    for cause, c in ends["causes"].items():
+        share = c["lives"] / ends["lives_lost"] if ends["lives_lost"] else 0.0
+        lived = f"{c['median_lived']:.0f}" if c["median_lived"] is not None else "-"
+        points = f"{c['median_points']:.0f}" if c["median_points"] is not None else "-"
+        lines.append(f"| {cause} | {c['lives']} | {share:.0%} | {lived} | {points} |")
+    short = {"stalled": "S", "dithering": "D", "caught while scoring": "C"}
+    lines += [
+        "",
+        "Per game, in order (S stalled, D dithering, C caught while scoring): "
+        + ", ".join(
+            f"{seed} {''.join(short[c] for c in causes) or '-'}" for seed, causes in ends["per_game"].items()
+        )
+        + ".",
+        "",
+    ]
     return lines
 
 

@@ -6,11 +6,11 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from lerobot.configs import FeatureType, NormalizationMode, PreTrainedConfig
-from lerobot.optim import AdamWConfig, OptimizerConfig
 from lerobot.optim.schedulers import CosineDecayWithWarmupSchedulerConfig
 from lerobot.utils.constants import ACTION
 
 from .backbone_swinplus import TOKEN_NORMS
+from .optim_swinplus import FusedAdamWConfig, cosine_schedule
 
 # Heads that `select_action` can read from: one of the six block heads, or the mean of their logits.
 HEAD_CHOICES = ("mean", "first", "last", "0", "1", "2", "3", "4", "5")
@@ -24,23 +24,6 @@ SCHEDULERS = ("constant", "cosine")
 ACTION_SELECTIONS = ("argmax", "sample")
 # torch.compile's modes ("max-autotune" needs frozen weights for its CPU GEMM templates: not for training).
 COMPILE_MODES = ("default", "reduce-overhead", "max-autotune", "max-autotune-no-cudagraphs")
-# lerobot's cosine schedule shrinks warm-up and decay together when a run is shorter than its decay
-# steps: a decay far longer than any run makes both proportional to the run (2 % warm-up).
-_COSINE_DECAY_STEPS = 1_000_000
-_COSINE_WARMUP_STEPS = 20_000
-
-
-@OptimizerConfig.register_subclass("swinplus_adamw")
-@dataclass
-class FusedAdamWConfig(AdamWConfig):
-    """lerobot's AdamW config with torch's `fused` switch (passed through by `AdamWConfig.build`).
-
-    The fused kernel makes the same update in one pass over all parameters; without it, torch's CPU
-    default is a Python loop of small ops per tensor. The main job's training step is 1.13x faster
-    with it (docs/performance.md).
-    """
-
-    fused: bool = True
 
 
 def _pair(name: str, value: Any) -> tuple[int, int]:
@@ -111,6 +94,16 @@ class SwinPlusConfig(PreTrainedConfig):
             action delta index; 0 = the press made on that frame). A turn pressed early is held
             against the wall and taken at the first opening, while a turn pressed late misses the
             junction; yet K = 1 scored less (docs/quality.md rows 20, 20a). The game is unchanged.
+        augment_shift: image augmentation in training: each sample's frames translated together by a
+            random integer offset of up to this many pixels on each axis (0 = none, the paper's);
+            never in play. Not for `dt`. See `training_extras.random_shift`.
+        ema_decay: keep an exponential moving average of the weights with this decay per step
+            (0 = none), saved as `ema.safetensors` beside the weights.
+        play_ema: load `ema.safetensors` instead of the trained weights (in lerobot-eval:
+            `--policy.play_ema=true`).
+        reverse_margin: in play, a press that reverses the last one (LEFT after RIGHT, UP after DOWN)
+            must beat the last press's logit by this margin, else the last press is kept: hysteresis
+            against back-and-forth dithering (0 = plain argmax). Needs `action_selection="argmax"`.
         action_names: the action set in class-index order (filled from the dataset).
         compile_model: `torch.compile` the training step's forward and loss as one graph (the first
             step waits for the compiler, about 80 s on 2 cores; docs/performance.md).
@@ -164,6 +157,12 @@ class SwinPlusConfig(PreTrainedConfig):
     dt_return_horizon: int = 32
     dt_return_scale: float = 100.0
     dt_action_dropout: float = 0.0
+
+    # Beyond the paper (docs/quality.md): training augmentation, weight averaging, play hysteresis.
+    augment_shift: int = 0
+    ema_decay: float = 0.0
+    play_ema: bool = False
+    reverse_margin: float = 0.0
 
     # Filled from the dataset's `action` feature.
     action_names: list[str] = field(default_factory=list)
@@ -227,6 +226,21 @@ class SwinPlusConfig(PreTrainedConfig):
                 raise ValueError(f"`{heads}`={getattr(self, heads)} must divide `{dim}`={getattr(self, dim)}")
         if not 0.0 <= self.dt_action_dropout <= 1.0:
             raise ValueError(f"`dt_action_dropout` must be in [0, 1], got {self.dt_action_dropout}")
+        if not 0 <= self.augment_shift < min(self.input_size) // 2:
+            raise ValueError(
+                f"`augment_shift` must be in [0, {min(self.input_size) // 2}), got {self.augment_shift}"
+            )
+        if self.augment_shift and self.backbone == "dt":
+            raise ValueError(f"`augment_shift`={self.augment_shift} is for the image backbones, not `dt`")
+        if not 0.0 <= self.ema_decay < 1.0:
+            raise ValueError(f"`ema_decay` must be in [0, 1), got {self.ema_decay}")
+        if self.reverse_margin < 0:
+            raise ValueError(f"`reverse_margin` must be >= 0, got {self.reverse_margin}")
+        if self.reverse_margin and self.action_selection != "argmax":
+            raise ValueError(
+                f"`reverse_margin`={self.reverse_margin} needs `action_selection`='argmax', got "
+                f"{self.action_selection!r}"
+            )
         if self.dt_return_scale <= 0:
             raise ValueError(f"`dt_return_scale` must be > 0, got {self.dt_return_scale}")
         for stage in range(1, len(self.embed_dims)):
@@ -354,12 +368,7 @@ class SwinPlusConfig(PreTrainedConfig):
     def get_scheduler_preset(self) -> CosineDecayWithWarmupSchedulerConfig | None:
         if self.scheduler == "constant":
             return None
-        return CosineDecayWithWarmupSchedulerConfig(
-            num_warmup_steps=_COSINE_WARMUP_STEPS,
-            num_decay_steps=_COSINE_DECAY_STEPS,
-            peak_lr=self.optimizer_lr,
-            decay_lr=self.optimizer_lr / 100,
-        )
+        return cosine_schedule(self.optimizer_lr)
 
     # The `dt` backbone reads a context of past frames and actions, and the rewards from the
     # context's first step to `dt_return_horizon` steps after the current one (for the returns-to-go).

@@ -14,6 +14,7 @@ backbone reads a context of frames, returns-to-go and previous actions: from LeR
 indices in training, from a queue of the episode's past steps in `select_action`.
 """
 
+from pathlib import Path
 from typing import Any
 
 import torch
@@ -22,10 +23,14 @@ from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import ACTION
 from torch import Tensor, nn
 
+from .action_choice import choose, combine_heads, opposite_classes
 from .backbone_swinplus import token_norm
 from .backbones import make_backbone
 from .configuration_swinplus import SwinPlusConfig
 from .model_card import make_model_card
+from .training_extras import WeightAverage, load_average, random_shift
+
+__all__ = ["SwinPlusModel", "SwinPlusPolicy", "combine_heads"]
 
 REWARD = "next.reward"
 
@@ -82,17 +87,6 @@ class SwinPlusModel(nn.Module):
         return [head(f) for head, f in zip(self.heads, self.backbone(*inputs), strict=True)]
 
 
-def combine_heads(logits: list[Tensor], choice: str) -> Tensor:
-    """The logits `(B, K)` that `select_action` uses: one head's, or the mean over all heads."""
-    if choice == "mean":
-        return torch.stack(logits).mean(0)
-    if choice == "first":
-        return logits[0]
-    if choice == "last":
-        return logits[-1]
-    return logits[int(choice)]
-
-
 class SwinPlusPolicy(PreTrainedPolicy):
     """Paper's model as a LeRobot policy. Input `observation.image` after the swinplus preprocessor
     (`(B, 3, 252, 234)` float); output one action class index per sample, `(B, 1)` int64."""
@@ -110,6 +104,9 @@ class SwinPlusPolicy(PreTrainedPolicy):
             # The return-to-go the agent asks for in the game: the largest (scaled) horizon return
             # seen in training. A persistent buffer, so it travels in model.safetensors.
             self.register_buffer("target_return", torch.zeros(()))
+        self.register_buffer("opposite", opposite_classes(config.action_names), persistent=False)
+        self._last_press: Tensor | None = None  # reverse_margin: the last press of each game
+        self._ema = WeightAverage(self.model, config.ema_decay) if config.ema_decay else None
         self._context: list[tuple[Tensor, Tensor]] = []  # dt at inference: (frame, action) per past step
         self._frames: list[Tensor] = []  # n_obs_steps > 1 at inference: the last frames, oldest first
         # `compile_model` / `compile_inference`: the training step's tensor work / the inference forward
@@ -141,10 +138,30 @@ class SwinPlusPolicy(PreTrainedPolicy):
     def get_optim_params(self) -> Any:
         return self.parameters()
 
+    def update(self) -> None:
+        """Called by lerobot-train after every optimiser step: the weight average's update."""
+        if self._ema is not None:
+            self._ema.update(self.model)
+
+    def _save_pretrained(self, save_directory: Path, state_dict: dict[str, Tensor] | None = None) -> None:
+        """lerobot's save, plus the weight average (`ema.safetensors`) when `ema_decay` keeps one."""
+        super()._save_pretrained(save_directory, state_dict=state_dict)
+        if self._ema is not None:
+            self._ema.save(Path(save_directory), prefix="model.")
+
+    @classmethod
+    def from_pretrained(cls, pretrained_name_or_path: str | Path, **kwargs: Any) -> "SwinPlusPolicy":
+        """lerobot's load; with `play_ema` the weight average replaces the trained weights."""
+        policy = super().from_pretrained(pretrained_name_or_path, **kwargs)
+        if policy.config.play_ema:
+            load_average(policy, Path(pretrained_name_or_path))
+        return policy
+
     def reset(self) -> None:
         """Start of an episode: forget the `dt` context, the queue of past frames and the memo."""
         self._context = []
         self._frames = []
+        self._last_press = None
         self._memo = None
         self._memo_frame = None
         self._still = None
@@ -203,7 +220,8 @@ class SwinPlusPolicy(PreTrainedPolicy):
         if self.config.backbone == "dt":
             frames, returns, actions, pad = self.dt_training_inputs(batch)
             return frames, returns, self.withheld(actions), pad
-        return (self.image_input(batch[self.config.image_key]),)
+        x = self.image_input(batch[self.config.image_key])
+        return (random_shift(x, self.config.augment_shift) if self.training else x,)
 
     def withheld(self, actions: Tensor) -> Tensor:
         """`(B, K)` context actions with `dt_action_dropout`'s share set to -1 (withheld): each at
@@ -359,18 +377,22 @@ class SwinPlusPolicy(PreTrainedPolicy):
             self._compiled[name] = torch.compile(fn, mode=self.config.compile_mode, dynamic=dynamic)
         return self._compiled[name]
 
+    def press(self, logits: Tensor) -> Tensor:
+        """`(B,)` classes from `action_logits`' `(B, K)`, remembered as each game's last press."""
+        cfg = self.config
+        self._last_press = choose(
+            logits, cfg.action_selection, self._last_press, self.opposite, cfg.reverse_margin
+        )
+        return self._last_press
+
     @torch.no_grad()
     def select_action(self, batch: dict[str, Tensor], **kwargs: Any) -> Tensor:
-        """`(B, 1)` int64 class indices: the argmax of `action_logits`, or with
-        `action_selection="sample"` a draw from their softmax.
+        """`(B, 1)` int64 class indices: the argmax of `action_logits` (held against reversals within
+        `reverse_margin`), or with `action_selection="sample"` a draw from their softmax.
 
         `dt` adds the frame and the chosen action to its episode context (cleared by `reset`).
         """
-        logits = self.action_logits(batch)
-        if self.config.action_selection == "sample":
-            action = torch.distributions.Categorical(logits=logits).sample()
-        else:
-            action = logits.argmax(-1)
+        action = self.press(self.action_logits(batch))
         if self.config.backbone == "dt":
             frame = batch[self.config.image_key]
             self._context = [*self._context[-(self.config.dt_context - 1) :], (frame, action)]

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ...game import baseline_cache
+from ...game import baseline_cache, life_ends
 from ...game.baseline_cache import quiet_emulator
 from ...game.episode_log import read_episode_logs
 from ..commands import baseline_scores, eval_command, eval_scores, finish, score_stats, start
@@ -183,4 +183,5 @@ def watch_stage(job: Job, ckpt: Path, scores: dict[str, list[float]]) -> dict:
         "action_names": names,
         "videos": videos,
         "mismatch": ", ".join(f"seed {s}" for s in mismatch),
+        "life_ends": life_ends.summarise(policy),
     }

@@ -1,0 +1,56 @@
+"""From the heads' logits to the press: which heads are read, and how a class is chosen from them.
+
+`choose` takes the argmax (or a draw from the softmax) of the combined logits. With a reverse margin
+it adds hysteresis: a press that reverses the game's last one (LEFT after RIGHT, UP after DOWN) is
+taken only when its logit beats the last press's by the margin, else the last press is kept. The
+trace of a weak seed showed the policy flipping LEFT/RIGHT at p ~ 0.5 / 0.35 in emptied corridors
+until a ghost came (docs/quality.md); a real escape has a clear margin.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from torch import Tensor
+
+OPPOSITE_NAMES = {"UP": "DOWN", "DOWN": "UP", "LEFT": "RIGHT", "RIGHT": "LEFT"}
+
+
+def combine_heads(logits: list[Tensor], choice: str) -> Tensor:
+    """The logits `(B, K)` that `select_action` uses: one head's, or the mean over all heads."""
+    if choice == "mean":
+        return torch.stack(logits).mean(0)
+    if choice == "first":
+        return logits[0]
+    if choice == "last":
+        return logits[-1]
+    return logits[int(choice)]
+
+
+def opposite_classes(names: Sequence[str]) -> Tensor:
+    """`(K,)` int64: the class index of each class's opposite direction, -1 where it has none."""
+    index = {n: i for i, n in enumerate(names)}
+    return torch.tensor([index.get(OPPOSITE_NAMES.get(n, ""), -1) for n in names], dtype=torch.long)
+
+
+def choose(
+    logits: Tensor,
+    selection: str,
+    previous: Tensor | None = None,
+    opposite: Tensor | None = None,
+    margin: float = 0.0,
+) -> Tensor:
+    """`(B,)` int64 classes from `(B, K)` logits: argmax or a softmax draw (`selection`).
+
+    With `margin` > 0 and the last presses `previous` `(B,)`: where the argmax is the opposite of the
+    last press and beats it by less than `margin` in logit, the last press is kept.
+    """
+    if selection == "sample":
+        return torch.distributions.Categorical(logits=logits).sample()
+    choice = logits.argmax(-1)
+    if margin <= 0 or previous is None or opposite is None or previous.shape != choice.shape:
+        return choice
+    reverses = opposite.to(choice.device)[previous] == choice
+    lead = logits.gather(1, choice[:, None])[:, 0] - logits.gather(1, previous[:, None])[:, 0]
+    return torch.where(reverses & (lead < margin), previous, choice)

@@ -1,0 +1,156 @@
+"""The additions beyond the paper: training augmentation, the weight average, play hysteresis."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import pytest
+import torch
+from lerobot_fixtures import make_config, run_cli
+from safetensors.torch import load_file
+
+from lerobot_swinplus import SwinPlusPolicy
+from lerobot_swinplus.policy.action_choice import choose, opposite_classes
+from lerobot_swinplus.policy.training_extras import EMA_FILE, WeightAverage, random_shift
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"augment_shift": -1}, "augment_shift"),
+        ({"augment_shift": 117}, "augment_shift"),
+        ({"augment_shift": 2, "backbone": "dt"}, "augment_shift"),
+        ({"ema_decay": 1.0}, "ema_decay"),
+        ({"reverse_margin": -0.5}, "reverse_margin"),
+        ({"reverse_margin": 1.0, "action_selection": "sample"}, "reverse_margin"),
+    ],
+)
+def test_invalid_values_name_the_field(kwargs: dict, field: str) -> None:
+    with pytest.raises(ValueError, match=field):
+        make_config(**kwargs)
+
+
+def test_random_shift_translates_each_sample_and_its_stacked_frames_together() -> None:
+    torch.manual_seed(0)
+    x = torch.rand(8, 6, 30, 20)  # two stacked 3-channel frames per sample
+    pad = 3
+    out = random_shift(x, pad, torch.Generator().manual_seed(1))
+    assert out.shape == x.shape and torch.equal(random_shift(x, 0), x)
+    padded = torch.nn.functional.pad(x, (pad,) * 4, mode="replicate")
+    offsets = []
+    for b in range(len(x)):
+        # Exactly one offset in [-pad, pad]^2 reproduces the sample, all six channels at once.
+        found = [
+            (oy, ox)
+            for oy in range(2 * pad + 1)
+            for ox in range(2 * pad + 1)
+            if torch.equal(out[b], padded[b, :, oy : oy + 30, ox : ox + 20])
+        ]
+        assert len(found) == 1, b
+        offsets.append(found[0])
+    assert len(set(offsets)) > 1  # the samples move independently
+
+
+def test_augmentation_only_in_training() -> None:
+    torch.manual_seed(0)
+    policy = SwinPlusPolicy(make_config(n_obs_steps=2, augment_shift=4))
+    batch = {"observation.image": torch.rand(4, 2, 3, 252, 234)}
+    flat = batch["observation.image"].flatten(1, 2)
+    policy.train()
+    (trained,) = policy.model_inputs(batch)
+    assert trained.shape == flat.shape and not torch.equal(trained, flat)
+    policy.eval()
+    (played,) = policy.model_inputs(batch)
+    assert torch.equal(played, flat)
+
+
+def test_weight_average_is_the_bias_corrected_mean() -> None:
+    net = torch.nn.Linear(3, 2)
+    avg = WeightAverage(net, decay=0.5)
+    seen = []
+    for k in range(3):
+        with torch.no_grad():
+            net.weight.fill_(float(k + 1))
+        seen.append(net.weight.detach().clone())
+        avg.update(net)
+    # weights 0.5^2, 0.5^1, 0.5^0 (times 1 - decay), divided by 1 - 0.5^3
+    expected = (0.25 * seen[0] + 0.5 * seen[1] + 1.0 * seen[2]) * 0.5 / (1 - 0.5**3)
+    torch.testing.assert_close(avg.state_dict()["weight"], expected)
+
+
+@pytest.mark.slow
+def test_lerobot_train_saves_the_average_and_eval_can_play_it(mspacman_dataset: Path, tmp_path: Path) -> None:
+    """lerobot-train calls `policy.update()` after each step: the average is saved beside the weights,
+    and `play_ema` loads it in place of them."""
+    out = tmp_path / "run"
+    run_cli(
+        [
+            "lerobot-train",
+            "--policy.type=swinplus",
+            "--policy.ema_decay=0.5",
+            "--policy.augment_shift=4",
+            "--policy.n_obs_steps=2",
+            "--dataset.repo_id=local/mspacman",
+            f"--dataset.root={mspacman_dataset}",
+            "--policy.device=cpu",
+            f"--output_dir={out}",
+            "--steps=2",
+            "--batch_size=4",
+            "--num_workers=0",
+            "--save_freq=2",
+        ],
+        tmp_path,
+    )
+    ckpt = out / "checkpoints" / "last" / "pretrained_model"
+    average = load_file(str(ckpt / EMA_FILE))
+    trained = SwinPlusPolicy.from_pretrained(ckpt)
+    params = dict(trained.named_parameters())
+    assert set(average) == set(params)
+    assert any(not torch.equal(average[n], p) for n, p in params.items())  # two steps: not the last weights
+    played = SwinPlusPolicy.from_pretrained(ckpt, config=dataclasses.replace(trained.config, play_ema=True))
+    for name, p in played.named_parameters():
+        assert torch.equal(p, average[name]), name
+    (ckpt / EMA_FILE).unlink()
+    with pytest.raises(FileNotFoundError, match="ema.safetensors"):
+        SwinPlusPolicy.from_pretrained(ckpt, config=played.config)
+
+
+def test_opposites_follow_the_names() -> None:
+    assert opposite_classes(["UP", "RIGHT", "LEFT", "DOWN"]).tolist() == [3, 2, 1, 0]
+    assert opposite_classes(["NOOP", "UP", "DOWN"]).tolist() == [-1, 2, 1]
+
+
+def test_reversal_within_the_margin_keeps_the_last_press() -> None:
+    opposite = opposite_classes(["UP", "RIGHT", "LEFT", "DOWN"])
+    previous = torch.tensor([1, 1, 1, 0])  # RIGHT, RIGHT, RIGHT, UP
+    logits = torch.tensor(
+        [
+            [0.0, 1.0, 1.5, 0.0],  # LEFT leads RIGHT by 0.5: a reversal inside the margin -> RIGHT
+            [0.0, 1.0, 3.0, 0.0],  # LEFT by 2.0: a clear reversal -> LEFT
+            [2.0, 1.0, 0.0, 0.0],  # UP after RIGHT is a turn, not a reversal -> UP
+            [0.0, 0.0, 0.0, 0.1],  # DOWN after UP by 0.1 -> UP
+        ]
+    )
+    assert choose(logits, "argmax", previous, opposite, margin=1.0).tolist() == [1, 2, 0, 0]
+    assert choose(logits, "argmax", previous, opposite, margin=0.0).tolist() == [2, 2, 0, 3]
+    assert choose(logits, "argmax", None, opposite, margin=1.0).tolist() == [2, 2, 0, 3]
+
+
+def test_select_action_holds_reversals_per_game_until_reset() -> None:
+    """The last press is kept per game across `select_action` calls and forgotten by `reset`."""
+    policy = SwinPlusPolicy(make_config(reverse_margin=1.0)).eval()
+    right, left_by_half, left_by_two = [0.0, 1.0, 0.0, 0.0], [0.0, 1.0, 1.5, 0.0], [0.0, 0.0, 2.0, 0.0]
+    scripted = [
+        torch.tensor([right, left_by_two]),  # game 0 presses RIGHT, game 1 LEFT
+        torch.tensor(
+            [left_by_half, right]
+        ),  # game 0: LEFT inside the margin -> RIGHT; game 1: RIGHT by the margin -> RIGHT
+        torch.tensor([left_by_half, left_by_half]),  # after reset: no last press -> LEFT, LEFT
+    ]
+    policy.action_logits = lambda batch: scripted.pop(0)
+    frame = {"observation.image": torch.zeros(2, 3, 252, 234)}
+    assert policy.select_action(frame)[:, 0].tolist() == [1, 2]
+    assert policy.select_action(frame)[:, 0].tolist() == [1, 1]
+    policy.reset()
+    assert policy.select_action(frame)[:, 0].tolist() == [2, 2]
