@@ -1,4 +1,5 @@
-"""The additions beyond the paper: training augmentation, the weight average, play hysteresis."""
+"""The additions beyond the paper: the empty-board background, training augmentation, the weight
+average, play hysteresis."""
 
 from __future__ import annotations
 
@@ -12,6 +13,11 @@ from safetensors.torch import load_file
 
 from lerobot_swinplus import SwinPlusPolicy
 from lerobot_swinplus.policy.action_choice import choose, opposite_classes
+from lerobot_swinplus.policy.processor_swinplus import (
+    compute_background,
+    make_swinplus_pre_post_processors,
+    sample_dataset_frames,
+)
 from lerobot_swinplus.policy.training_extras import EMA_FILE, WeightAverage, random_shift
 
 
@@ -24,11 +30,50 @@ from lerobot_swinplus.policy.training_extras import EMA_FILE, WeightAverage, ran
         ({"ema_decay": 1.0}, "ema_decay"),
         ({"reverse_margin": -0.5}, "reverse_margin"),
         ({"reverse_margin": 1.0, "action_selection": "sample"}, "reverse_margin"),
+        ({"background": "mean"}, "background"),
     ],
 )
 def test_invalid_values_name_the_field(kwargs: dict, field: str) -> None:
     with pytest.raises(ValueError, match=field):
         make_config(**kwargs)
+
+
+FLOOR, WALL, SPRITE = (0.0, 0.11, 0.53), (0.89, 0.44, 0.44), (0.82, 0.64, 0.29)  # ALE's colours
+
+
+def test_empty_background_drops_late_eaten_pellets_that_the_median_keeps() -> None:
+    """A 20-frame board: a wall, a pellet eaten after 16 frames (in the median), one eaten after 4,
+    and a corridor that a sprite crosses. The empty board has only the wall, in on-screen colours."""
+    frames = torch.tensor(FLOOR)[None, :, None, None].repeat(20, 1, 3, 4)  # (T, 3, H, W)
+    frames[:, :, 0, 0] = torch.tensor(WALL)
+    frames[:16, :, 1, 1] = torch.tensor(WALL)  # pellets are drawn in the walls' colour
+    frames[:4, :, 1, 2] = torch.tensor(WALL)
+    frames[:7, :, 2, 3] = torch.tensor(SPRITE)
+    median, _, _ = compute_background(frames)
+    empty, mean, std = compute_background(frames, "empty")
+    assert torch.equal(median[:, 1, 1], torch.tensor(WALL)) and torch.equal(
+        median[:, 1, 2], torch.tensor(FLOOR)
+    )
+    expected = torch.tensor(FLOOR)[:, None, None].repeat(1, 3, 4)
+    expected[:, 0, 0] = torch.tensor(WALL)
+    assert torch.equal(empty, expected)
+    assert torch.allclose(mean, (frames - empty).mean(dim=(0, 2, 3))) and (std > 0).all()
+    with pytest.raises(ValueError, match="'mode'"):
+        compute_background(frames, "mode")
+
+
+def test_each_empty_pixel_is_a_colour_the_screen_showed(mspacman_dataset: Path) -> None:
+    """On real Ms. Pac-Man frames: the processors lerobot-train builds take the empty board from the
+    dataset, each pixel a whole colour that pixel had on screen (not a mix of channels)."""
+    config = make_config(background="empty")
+    meta = type("Meta", (), {"repo_id": "local/mspacman", "root": mspacman_dataset})()
+    pre, _ = make_swinplus_pre_post_processors(config, dataset_meta=meta)
+    background = pre.steps[-1].background
+    frames = sample_dataset_frames(meta, config.image_key, config.background_frames)
+    assert torch.equal(background, compute_background(frames, "empty")[0])
+    assert not torch.equal(background, compute_background(frames)[0])
+    on_screen = (frames == background).all(dim=1).any(dim=0)  # (H, W)
+    assert on_screen.all()
 
 
 def test_random_shift_translates_each_sample_and_its_stacked_frames_together() -> None:
@@ -82,7 +127,7 @@ def test_weight_average_is_the_bias_corrected_mean() -> None:
 @pytest.mark.slow
 def test_lerobot_train_saves_the_average_and_eval_can_play_it(mspacman_dataset: Path, tmp_path: Path) -> None:
     """lerobot-train calls `policy.update()` after each step: the average is saved beside the weights,
-    and `play_ema` loads it in place of them."""
+    and `play_ema` loads it in place of them. `--policy.background=empty` reaches the saved Preprocessor."""
     out = tmp_path / "run"
     run_cli(
         [
@@ -90,6 +135,7 @@ def test_lerobot_train_saves_the_average_and_eval_can_play_it(mspacman_dataset: 
             "--policy.type=swinplus",
             "--policy.ema_decay=0.5",
             "--policy.augment_shift=4",
+            "--policy.background=empty",
             "--policy.n_obs_steps=2",
             "--dataset.repo_id=local/mspacman",
             f"--dataset.root={mspacman_dataset}",
@@ -103,6 +149,10 @@ def test_lerobot_train_saves_the_average_and_eval_can_play_it(mspacman_dataset: 
         tmp_path,
     )
     ckpt = out / "checkpoints" / "last" / "pretrained_model"
+    (state,) = ckpt.glob("*swinplus_preprocessor.safetensors")
+    meta = type("Meta", (), {"repo_id": "local/mspacman", "root": mspacman_dataset})()
+    frames = sample_dataset_frames(meta, "observation.image", 512)
+    assert torch.equal(load_file(str(state))["background"], compute_background(frames, "empty")[0])
     average = load_file(str(ckpt / EMA_FILE))
     trained = SwinPlusPolicy.from_pretrained(ckpt)
     params = dict(trained.named_parameters())

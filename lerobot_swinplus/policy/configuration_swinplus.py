@@ -24,6 +24,10 @@ SCHEDULERS = ("constant", "cosine")
 ACTION_SELECTIONS = ("argmax", "sample")
 # torch.compile's modes ("max-autotune" needs frozen weights for its CPU GEMM templates: not for training).
 COMPILE_MODES = ("default", "reduce-overhead", "max-autotune", "max-autotune-no-cudagraphs")
+# The Preprocessor's background: the paper's per-pixel median, or the empty board (every pellet eaten).
+BACKGROUNDS = ("median", "empty")
+POSITIVE_INTS = ("vit_dim", "vit_heads", "dt_context", "dt_dim", "dt_heads", "dt_return_horizon")
+POSITIVE_INTS += ("background_frames", "n_obs_steps")
 
 
 def _pair(name: str, value: Any) -> tuple[int, int]:
@@ -73,6 +77,10 @@ class SwinPlusConfig(PreTrainedConfig):
             augmented features (Eq. 6).
         inference_head: which head(s) `select_action` reads: "mean" (mean of the six heads' logits),
             "first"/"last" block, or an index 0..5 (stage-major order). See docs/validation.md.
+        background: `median` (the paper's Background Configurator: it keeps the pellets that stay
+            uneaten in most frames, so some corridors' pellets are invisible and others not) or
+            `empty` (the board with every pellet eaten: each remaining pellet shows). See
+            `processor_swinplus.compute_background`.
         background_frames: frames sampled from the dataset to build the background image.
         vit_dim, vit_heads: token width and attention heads of the `vit` backbone (its depth is
             `sum(depths)`, so it has as many blocks and heads as Swin+).
@@ -146,6 +154,7 @@ class SwinPlusConfig(PreTrainedConfig):
     action_selection: str = "argmax"
 
     # Preprocessor.
+    background: str = "median"
     background_frames: int = 512
 
     # Comparison backbones (Table 4); the paper does not give their sizes.
@@ -218,7 +227,7 @@ class SwinPlusConfig(PreTrainedConfig):
                 raise ValueError(f"stage {stage}: dims, heads and depths must be >= 1")
             if dim % heads:
                 raise ValueError(f"`num_heads[{stage}]`={heads} must divide `embed_dims[{stage}]`={dim}")
-        for name in ("vit_dim", "vit_heads", "dt_context", "dt_dim", "dt_heads", "dt_return_horizon"):
+        for name in POSITIVE_INTS:
             if getattr(self, name) < 1:
                 raise ValueError(f"`{name}` must be >= 1, got {getattr(self, name)}")
         for dim, heads in (("vit_dim", "vit_heads"), ("dt_dim", "dt_heads")):
@@ -252,31 +261,25 @@ class SwinPlusConfig(PreTrainedConfig):
                 )
         if not 0.0 <= self.dropout < 1.0:
             raise ValueError(f"`dropout` must be in [0, 1), got {self.dropout}")
-        if self.token_norm not in TOKEN_NORMS:
-            raise ValueError(f"`token_norm` must be one of {TOKEN_NORMS}, got {self.token_norm!r}")
+        for name, choices in (
+            ("token_norm", TOKEN_NORMS),
+            ("inference_head", HEAD_CHOICES),
+            ("action_selection", ACTION_SELECTIONS),
+            ("scheduler", SCHEDULERS),
+            ("compile_mode", COMPILE_MODES),
+            ("background", BACKGROUNDS),
+        ):
+            if getattr(self, name) not in choices:
+                raise ValueError(f"`{name}` must be one of {choices}, got {getattr(self, name)!r}")
         if self.token_norm != "layer" and self.backbone not in ("swinplus", "swin"):
             raise ValueError(
                 f"`token_norm`={self.token_norm!r} is for the swinplus and swin backbones, got "
                 f"backbone {self.backbone!r}"
             )
-        if self.inference_head not in HEAD_CHOICES:
-            raise ValueError(f"`inference_head` must be one of {HEAD_CHOICES}, got {self.inference_head!r}")
         if self.inference_head.isdigit() and int(self.inference_head) >= self.num_block_outputs:
             raise ValueError(
                 f"`inference_head`={self.inference_head} but the model has {self.num_block_outputs} heads"
             )
-        if self.action_selection not in ACTION_SELECTIONS:
-            raise ValueError(
-                f"`action_selection` must be one of {ACTION_SELECTIONS}, got {self.action_selection!r}"
-            )
-        if self.scheduler not in SCHEDULERS:
-            raise ValueError(f"`scheduler` must be one of {SCHEDULERS}, got {self.scheduler!r}")
-        if self.compile_mode not in COMPILE_MODES:
-            raise ValueError(f"`compile_mode` must be one of {COMPILE_MODES}, got {self.compile_mode!r}")
-        if self.background_frames < 1:
-            raise ValueError(f"`background_frames` must be >= 1, got {self.background_frames}")
-        if self.n_obs_steps < 1:
-            raise ValueError(f"`n_obs_steps` must be >= 1, got {self.n_obs_steps}")
         if self.action_lead < 0:
             raise ValueError(f"`action_lead` must be >= 0, got {self.action_lead}")
         if self.backbone == "dt" and self.action_lead:
