@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 import torch
+from lerobot.datasets import LeRobotDatasetMetadata
 from lerobot_fixtures import make_config, run_cli
 from safetensors.torch import load_file
 
@@ -66,7 +67,7 @@ def test_each_empty_pixel_is_a_colour_the_screen_showed(mspacman_dataset: Path) 
     """On real Ms. Pac-Man frames: the processors lerobot-train builds take the empty board from the
     dataset, each pixel a whole colour that pixel had on screen (not a mix of channels)."""
     config = make_config(background="empty")
-    meta = type("Meta", (), {"repo_id": "local/mspacman", "root": mspacman_dataset})()
+    meta = LeRobotDatasetMetadata("local/mspacman", root=mspacman_dataset)
     pre, _ = make_swinplus_pre_post_processors(config, dataset_meta=meta)
     background = pre.steps[-1].background
     frames = sample_dataset_frames(meta, config.image_key, config.background_frames)
@@ -150,7 +151,7 @@ def test_lerobot_train_saves_the_average_and_eval_can_play_it(mspacman_dataset: 
     )
     ckpt = out / "checkpoints" / "last" / "pretrained_model"
     (state,) = ckpt.glob("*swinplus_preprocessor.safetensors")
-    meta = type("Meta", (), {"repo_id": "local/mspacman", "root": mspacman_dataset})()
+    meta = LeRobotDatasetMetadata("local/mspacman", root=mspacman_dataset)
     frames = sample_dataset_frames(meta, "observation.image", 512)
     assert torch.equal(load_file(str(state))["background"], compute_background(frames, "empty")[0])
     average = load_file(str(ckpt / EMA_FILE))

@@ -38,7 +38,7 @@ from lerobot.processor.factory import make_default_policy_processor_steps, make_
 from torch import Tensor
 from tqdm import tqdm
 
-from .configuration_swinplus import SwinPlusConfig
+from .configuration_swinplus import BACKGROUNDS, SwinPlusConfig
 
 logger = logging.getLogger(__name__)
 
@@ -69,7 +69,7 @@ def compute_background(frames: Tensor, method: str = "median") -> tuple[Tensor, 
         index = luma.kthvalue(k, dim=0).indices  # (H, W): the frame each pixel is taken from
         background = frames.gather(0, index.expand(1, frames.shape[1], *index.shape))[0]
     else:
-        raise ValueError(f"background method must be 'median' or 'empty', got {method!r}")
+        raise ValueError(f"background method must be one of {BACKGROUNDS}, got {method!r}")
     diff = frames - background
     mean = diff.mean(dim=(0, 2, 3))
     std = diff.std(dim=(0, 2, 3)).clamp_min(1e-3)
