@@ -43,6 +43,11 @@ BENCHES = {
         "--paths",
         "old,reads,new,new_b64",
     ],
+    "eval_paths": [
+        "bench/bench_eval_paths.py",
+        "--policy.path",
+        "runs/main/train/round0/checkpoints/last/pretrained_model",
+    ],
 }
 
 

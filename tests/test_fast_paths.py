@@ -85,7 +85,8 @@ def test_unchanged_games_reuse_their_logits_and_only_the_others_run(monkeypatch:
     policy = SwinPlusPolicy(make_config(**SMALL)).eval()
     rows: list[int] = []
     forward = policy.model.forward
-    monkeypatch.setattr(policy.model, "forward", lambda x: rows.append(len(x)) or forward(x))
+    # Two frames reach the backbone as a tuple of (B, 3, H, W): count the games of the newest.
+    monkeypatch.setattr(policy.model, "forward", lambda x: rows.append(len(x[-1])) or forward(x))
     g = torch.Generator().manual_seed(2)
     frames = [torch.randn(4, 3, *policy.config.input_size, generator=g) for _ in range(5)]
     for t in range(2, 5):
@@ -133,3 +134,41 @@ def test_one_frame_memo_and_no_memo_in_training_mode() -> None:
         policy.train()
         policy.action_logits({"observation.image": later})
         assert policy._memo is None
+
+
+@pytest.mark.parametrize("backbone", ["swinplus", "swin", "vit"])
+def test_backbones_take_the_frames_unstacked(backbone: str) -> None:
+    """Every block's output from the frames as a tuple equals the one from their channel stack (the
+    conv and the linear patch embedding are linear in the channels, so each frame meets its slice)."""
+    torch.manual_seed(0)
+    norm = "layer" if backbone == "vit" else "none"
+    model = SwinPlusPolicy(
+        make_config(**{**SMALL, "token_norm": norm}, backbone=backbone)
+    ).model.backbone.eval()
+    frames = tuple(torch.randn(2, 3, *SMALL["input_size"]) for _ in range(2))
+    with torch.no_grad():
+        unstacked = model(frames)
+        stacked = model(torch.cat(frames, dim=1))
+    assert len(unstacked) == len(stacked)
+    for got, want in zip(unstacked, stacked, strict=True):
+        torch.testing.assert_close(got, want, rtol=1e-5, atol=1e-5)
+
+
+def test_cpu_inference_attention_runs_explicit_and_training_fused(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Without autograd on the CPU the window attention skips SDPA (slower there on small windows) and
+    gives its output; with autograd it goes through SDPA."""
+    torch.manual_seed(0)
+    model = SwinPlusPolicy(make_config(**SMALL)).model.backbone.eval()
+    calls: list[int] = []
+    sdpa = torch.nn.functional.scaled_dot_product_attention
+    monkeypatch.setattr(
+        torch.nn.functional, "scaled_dot_product_attention", lambda *a, **k: calls.append(1) or sdpa(*a, **k)
+    )
+    x = torch.randn(2, 6, *SMALL["input_size"])
+    with torch.no_grad():
+        explicit = model(x)
+    assert calls == []
+    fused = model(x)
+    assert len(calls) == sum(len(blocks) for blocks in model.stages)
+    for e, f in zip(explicit, fused, strict=True):
+        torch.testing.assert_close(e, f.detach(), rtol=1e-5, atol=1e-5)

@@ -108,7 +108,8 @@ def test_stacked_frames_in_the_game_match_the_training_layout() -> None:
         for t, expect_prev in ((0, 0), (1, 0), (2, 1)):
             stacked = torch.stack([frames[expect_prev], frames[t]], 1)  # (B, 2, 3, H, W), training layout
             direct = torch.stack(policy.head_logits({"observation.image": stacked})).mean(0)
-            torch.testing.assert_close(logits[t], direct)
+            # In the game the frames go through the conv unstacked: the same sum, other rounding.
+            torch.testing.assert_close(logits[t], direct, rtol=1e-5, atol=1e-5)
     policy.reset()
     assert policy._frames == []
 
@@ -263,13 +264,14 @@ def test_action_lead_trains_on_the_next_press_and_drops_episode_ends(mspacman_da
 
 
 def test_cpu_resize_matches_torch_interpolate() -> None:
-    """The OpenCV resize used on the CPU samples the same points as `F.interpolate`."""
+    """The OpenCV resize used on the CPU samples the same points as `F.interpolate`, and hands its
+    channels-last layout on without a copy."""
     from lerobot_swinplus.policy.processor_swinplus import resize_bilinear
 
     x = torch.rand(5, 3, 210, 160) - 0.5
     ours = resize_bilinear(x, (252, 234))
     reference = F.interpolate(x, size=(252, 234), mode="bilinear", align_corners=False)
-    assert ours.shape == reference.shape and ours.is_contiguous()
+    assert ours.shape == reference.shape and ours.is_contiguous(memory_format=torch.channels_last)
     torch.testing.assert_close(ours, reference, rtol=0, atol=1e-4)
 
 
@@ -284,5 +286,5 @@ def test_dynamic_objects_equals_subtract_resize_normalise() -> None:
     diff = F.interpolate(frames - background, size=(252, 234), mode="bilinear", align_corners=False)
     reference = (diff - mean[:, None, None]) / std[:, None, None]
     ours = dynamic_objects(frames, background, mean, std, (252, 234))
-    assert ours.shape == reference.shape and ours.is_contiguous()
+    assert ours.shape == reference.shape and ours.is_contiguous(memory_format=torch.channels_last)
     torch.testing.assert_close(ours, reference, rtol=0, atol=1e-4)  # 3.7e-5 seen

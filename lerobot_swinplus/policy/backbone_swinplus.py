@@ -22,6 +22,9 @@ is how block (b)'s output order is defined and tested.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from functools import partial
+
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
@@ -66,12 +69,20 @@ def swin_block_modes(depth: int) -> tuple[str, ...]:
     return tuple("plain" if k % 2 == 0 else "reverse" for k in range(depth))
 
 
+def sdpa_pays(x: Tensor) -> bool:
+    """Whether fused SDPA beats the explicit attention for `x`: with autograd, or off the CPU. On the CPU
+    without autograd, 3 x 3 windows of 30 games took 5-6 ms a call in SDPA, 2-4.5 ms explicit; with
+    autograd SDPA is 1.4-8x faster (docs/performance.md)."""
+    return torch.is_grad_enabled() or x.device.type != "cpu"
+
+
 class WindowAttention(nn.Module):
     """Multi-head self-attention inside windows with a relative position bias.
 
     `forward` takes `(B, nW, N, C)` windows and an additive mask `(nW, N, N)` or None.
-    `fused=True` goes through `F.scaled_dot_product_attention`; the explicit path computes the
-    same thing and can keep the attention weights (`keep_weights`) for inspection.
+    `fused=True` goes through `F.scaled_dot_product_attention` where autograd is on or off the CPU;
+    the explicit path computes the same thing (CPU inference, `fused=False`) and can keep the
+    attention weights (`keep_weights`) for inspection.
     """
 
     def __init__(
@@ -130,7 +141,7 @@ class WindowAttention(nn.Module):
         q, k, v = qkv.unbind(0)
         bias = self.bias_and_mask(mask, nw)  # (nW, heads, N, N)
         dropout = self.attn_dropout if self.training else 0.0
-        if self.fused and not self.keep_weights:
+        if self.fused and sdpa_pays(x) and not self.keep_weights:
             # 4-D (B, nW*heads, N, d) with a mask broadcast over B: the layout SDPA's fused CPU
             # kernels take (5-D inputs fall back to the math path).
             q, k, v = (t.reshape(b, nw * self.num_heads, n, self.head_dim) for t in (q, k, v))
@@ -227,16 +238,37 @@ class SwinPlusBlock(nn.Module):
         return x
 
 
+Image = Tensor | tuple[Tensor, ...]
+"""An image backbone's input: the image `(B, C, H, W)`, or its T frames `(B, C / T, H, W)` oldest first,
+the image being their concatenation along the channels (`n_obs_steps` frames at inference)."""
+
+
+def frame_sum(frames: tuple[Tensor, ...], weight: Tensor, bias: Tensor | None, apply: Callable) -> Tensor:
+    """`apply(image, weight, bias)` of a map linear in the image's channels (weight dim 1), from its
+    `frames` unstacked: each frame through its slice of `weight`, summed (equal within rounding)."""
+    parts = weight.chunk(len(frames), dim=1)
+    out = apply(frames[0], parts[0], bias)
+    for frame, part in zip(frames[1:], parts[1:], strict=True):
+        out = out + apply(frame, part, None)
+    return out
+
+
 class PatchEncoder(nn.Module):
-    """Patch Partitioner + convolution (Eq. 2): `(B, C, H, W)` image -> `(B, H/ph, W/pw, D)` tokens."""
+    """Patch Partitioner + convolution (Eq. 2): `(B, C, H, W)` image (or its frames, `Image`) ->
+    `(B, H/ph, W/pw, D)` tokens. For 30 games' two frames, stacking them and one convolution took 40 ms,
+    a convolution per frame 14 ms (docs/performance.md)."""
 
     def __init__(self, in_channels: int, dim: int, patch: tuple[int, int], norm: str = "layer"):
         super().__init__()
         self.proj = nn.Conv2d(in_channels, dim, kernel_size=patch, stride=patch)
         self.norm = token_norm(norm, dim)
 
-    def forward(self, x: Tensor) -> Tensor:
-        return self.norm(self.proj(x).permute(0, 2, 3, 1))
+    def forward(self, x: Image) -> Tensor:
+        if isinstance(x, Tensor):
+            y = self.proj(x)
+        else:
+            y = frame_sum(x, self.proj.weight, self.proj.bias, partial(F.conv2d, stride=self.proj.stride))
+        return self.norm(y.permute(0, 2, 3, 1))
 
 
 class LinearPatchEmbedding(nn.Module):
@@ -250,11 +282,22 @@ class LinearPatchEmbedding(nn.Module):
         self.proj = nn.Linear(in_channels * patch[0] * patch[1], dim)
         self.norm = token_norm(norm, dim)
 
-    def forward(self, x: Tensor) -> Tensor:
+    def patches(self, x: Tensor) -> Tensor:
+        """`(B, C, H, W)` -> `(B, H/ph, W/pw, C * ph * pw)`, each patch's pixels channel-major."""
         b, c, h, w = x.shape
         ph, pw = self.patch
-        x = x.view(b, c, h // ph, ph, w // pw, pw).permute(0, 2, 4, 1, 3, 5).reshape(b, h // ph, w // pw, -1)
-        return self.norm(self.proj(x))
+        # reshape, not view: the Preprocessor's output is channels-last in memory.
+        x = x.reshape(b, c, h // ph, ph, w // pw, pw)
+        return x.permute(0, 2, 4, 1, 3, 5).reshape(b, h // ph, w // pw, -1)
+
+    def forward(self, x: Image) -> Tensor:
+        if isinstance(x, Tensor):
+            return self.norm(self.proj(self.patches(x)))
+
+        def linear(frame: Tensor, weight: Tensor, bias: Tensor | None) -> Tensor:
+            return F.linear(self.patches(frame), weight, bias)
+
+        return self.norm(frame_sum(x, self.proj.weight, self.proj.bias, linear))
 
 
 class PatchMerging(nn.Module):
@@ -283,7 +326,7 @@ def merged_grid(grid: tuple[int, int]) -> tuple[int, int]:
 class SwinPlusBackbone(nn.Module):
     """Patch Encoder and the stages; returns every block's output.
 
-    Input `(B, C, H, W)` preprocessed image. Output: a list with one `(B, H_i, W_i, D_i)` tensor per
+    Input the preprocessed image `(B, C, H, W)` or its frames (`Image`). Output: one `(B, H_i, W_i, D_i)` per
     block, stage-major (for Table 3: three `(B, 14, 18, 32)` then three `(B, 7, 9, 128)`).
     """
 
@@ -345,7 +388,7 @@ class SwinPlusBackbone(nn.Module):
         self.out_dims = [dim for dim, depth in zip(embed_dims, depths, strict=True) for _ in range(depth)]
         self.out_grids = [g for g, depth in zip(self.grids, depths, strict=True) for _ in range(depth)]
 
-    def forward(self, x: Tensor) -> list[Tensor]:
+    def forward(self, x: Image) -> list[Tensor]:
         x = self.patch_encoder(x)
         outputs = []
         for i, blocks in enumerate(self.stages):

@@ -12,7 +12,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from .backbone_swinplus import LinearPatchEmbedding
+from .backbone_swinplus import Image, LinearPatchEmbedding
 
 
 class SelfAttention(nn.Module):
@@ -63,7 +63,8 @@ class TransformerBlock(nn.Module):
 
 
 class ViTBackbone(nn.Module):
-    """`(B, C, H, W)` preprocessed image -> one `(B, H/ph, W/pw, dim)` tensor per block."""
+    """`(B, C, H, W)` preprocessed image (or its frames, `Image`) -> one `(B, H/ph, W/pw, dim)` tensor per
+    block."""
 
     def __init__(
         self,
@@ -87,7 +88,7 @@ class ViTBackbone(nn.Module):
         self.out_dims = [dim] * depth
         self.out_grids = [self.grid] * depth
 
-    def forward(self, x: Tensor) -> list[Tensor]:
+    def forward(self, x: Image) -> list[Tensor]:
         tokens = self.patch_embed(x).flatten(1, 2) + self.pos_embed  # (B, N, dim)
         outputs = []
         for block in self.blocks:

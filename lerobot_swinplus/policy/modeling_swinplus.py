@@ -166,15 +166,15 @@ class SwinPlusPolicy(PreTrainedPolicy):
         self._memo_frame = None
         self._still = None
 
-    def stacked_frames(self, frame: Tensor) -> Tensor:
-        """`(B, n_obs_steps, 3, H, W)`: the queued past frames and the current `(B, 3, H, W)`.
+    def queued_frames(self, frame: Tensor) -> tuple[Tensor, ...]:
+        """The last `n_obs_steps` frames `(B, 3, H, W)`, oldest first, unstacked (`backbone_swinplus.Image`).
 
         At an episode's start the first frame fills the queue, as lerobot's delta indices repeat an
         episode's first frame for steps before it in training.
         """
         n = self.config.n_obs_steps
         self._frames = ([*self._frames, frame] if self._frames else [frame] * n)[-n:]
-        return torch.stack(self._frames, 1)
+        return tuple(self._frames)
 
     # ---- the dt context -----------------------------------------------------------------------
     def dt_training_inputs(self, batch: dict[str, Tensor]) -> tuple[Tensor, ...]:
@@ -331,7 +331,7 @@ class SwinPlusPolicy(PreTrainedPolicy):
         if self.config.backbone == "dt":
             return combine_heads(forward(*self.dt_inference_inputs(frame)), self.config.inference_head)
         previous = self._frames[-1] if self._frames else self._memo_frame
-        x = self.image_input(self.stacked_frames(frame) if self.config.n_obs_steps > 1 else frame)
+        x = self.queued_frames(frame) if self.config.n_obs_steps > 1 else frame
         repeated = self.repeated_inputs(frame, previous)
         if repeated is None or not bool(repeated.any()):
             logits = combine_heads(forward(x), self.config.inference_head)
@@ -340,7 +340,8 @@ class SwinPlusPolicy(PreTrainedPolicy):
             logits = self._memo.clone()
             fresh = ~repeated
             if bool(fresh.any()):
-                logits[fresh] = combine_heads(forward(x[fresh]), self.config.inference_head)
+                rows = x[fresh] if isinstance(x, Tensor) else tuple(f[fresh] for f in x)
+                logits[fresh] = combine_heads(forward(rows), self.config.inference_head)
         # Training mode (dropout) leaves no memo: its logits are not the network's fixed function.
         self._memo = None if self.training else logits
         self._memo_frame = frame if self.config.n_obs_steps == 1 else None

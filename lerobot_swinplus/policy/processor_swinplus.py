@@ -106,13 +106,15 @@ def resize_bilinear(x: Tensor, size: tuple[int, int]) -> Tensor:
 
 
 def _cv2_resize_channels_last(x: Tensor, size: tuple[int, int]) -> Tensor:
-    """OpenCV's bilinear resize of `(N, H, W, C)` float32 on the CPU -> `(N, C, *size)` contiguous."""
+    """OpenCV's bilinear resize of `(N, H, W, C)` float32 on the CPU -> `(N, C, *size)` in channels-last
+    memory format: OpenCV's layout, viewed (copying it to contiguous took 13 of 19 ms at lerobot-eval's
+    30 games, and the patch conv reads either layout; docs/performance.md)."""
     src = x.contiguous().numpy()
     dst = np.empty((src.shape[0], size[0], size[1], src.shape[3]), np.float32)
     for frame, out in zip(src, dst, strict=True):
         # OpenCV drops a single channel axis on return, but writes in place whatever the channels.
         cv2.resize(frame, (size[1], size[0]), dst=out, interpolation=cv2.INTER_LINEAR)
-    return torch.from_numpy(dst).permute(0, 3, 1, 2).contiguous()
+    return torch.from_numpy(dst).permute(0, 3, 1, 2)
 
 
 def dynamic_objects(
