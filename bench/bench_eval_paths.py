@@ -1,7 +1,8 @@
 """The main job's `lerobot-eval`, old inference path against new, whole runs side by side.
 
     HF_HUB_OFFLINE=1 .venv/bin/python bench/bench_eval_paths.py \
-        --policy.path runs/main/train/round0/checkpoints/last/pretrained_model [--rounds 1] [--episodes 30]
+        --policy.path runs/main/train/round0/checkpoints/last/pretrained_model [--rounds 1] [--episodes 30] \
+        [--paths old,aten_softmax,new]
 
 Every run is the main job's own command (`commands.eval_command`: 30 games at once on seeds
 1000-1029, one env process, full games) with both cores, as the evaluate stage runs it when the
@@ -9,8 +10,10 @@ baseline table serves the random agent and the expert. Only the inference path d
 
 - `old`: the Preprocessor's output copied to contiguous, the two frames stacked into one
   `(B, 6, H, W)` image each step, SDPA window attention (`bench/lerobot_eval_old_path.py`);
+- `aten_softmax`: `new` with aten's softmax in the explicit attention instead of `window_softmax`
+  (the path of commit 65a2a3c);
 - `new`: the plugin as it is: the Preprocessor's output left channels-last, the frames unstacked
-  into the patch encoder, explicit window attention without autograd on the CPU.
+  into the patch encoder, explicit window attention with `window_softmax` without autograd on the CPU.
 
 The paths alternate, `--rounds` times each. ms per decision is lerobot-eval's own `eval_s` over the
 decisions of all games (from the env's episode logs); the wall time includes start-up. The scores
@@ -39,10 +42,12 @@ def run_path(path: str, ckpt: Path, episodes: int) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         out, logs = Path(tmp) / "eval", Path(tmp) / "episodes"
         cmd = eval_command(ckpt, out, episodes, 1000, batch_size=30, episode_log_dir=logs)
-        if path == "old":
+        env = stage_env()
+        if path != "new":
             cmd = [sys.executable, str(OLD_PATH), *cmd[1:]]
+            env["BENCH_EVAL_PATH"] = path
         t0 = time.perf_counter()
-        proc = subprocess.run(cmd, capture_output=True, text=True, env=stage_env())
+        proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
         wall = time.perf_counter() - t0
         if proc.returncode:
             raise SystemExit(f"{path}: lerobot-eval failed\n{(proc.stdout + proc.stderr)[-3000:]}")
@@ -64,9 +69,14 @@ def main() -> None:
     parser.add_argument("--policy.path", dest="ckpt", type=Path, required=True)
     parser.add_argument("--rounds", type=int, default=1)
     parser.add_argument("--episodes", type=int, default=30)
+    parser.add_argument("--paths", default="old,new", help="comma-separated; `old` first")
     args = parser.parse_args()
     ckpt = args.ckpt.resolve()
-    paths = ("old", "new")
+    paths = tuple(args.paths.split(","))
+    if paths[0] != "old" or "new" not in paths or not set(paths) <= {"old", "aten_softmax", "new"}:
+        raise SystemExit(
+            f"--paths must start with old, include new, and name only old, aten_softmax, new: {args.paths}"
+        )
     runs: dict[str, list[dict]] = {p: [] for p in paths}
     for r in range(args.rounds):
         for p in paths:
@@ -85,9 +95,11 @@ def main() -> None:
             f"| {rs[0]['decisions']:,} ({rs[0]['longest']}) | {ms * 1000:.2f} | {ms / base:.2f}x "
             f"| {statistics.mean(rs[0]['scores']):.1f} |"
         )
-    old, new = runs["old"][0]["scores"], runs["new"][0]["scores"]
-    same = sum(a == b for a, b in zip(old, new, strict=True))
-    print(f"\nscores equal game by game in {same} of {len(old)} games (first round)")
+    old = runs["old"][0]["scores"]
+    print()
+    for p in paths[1:]:
+        same = sum(a == b for a, b in zip(old, runs[p][0]["scores"], strict=True))
+        print(f"{p}: scores equal to old's game by game in {same} of {len(old)} games (first round)")
 
 
 if __name__ == "__main__":

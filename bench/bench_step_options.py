@@ -33,7 +33,7 @@ from lerobot.configs import FeatureType, PolicyFeature
 from torch import Tensor
 
 from lerobot_swinplus import SwinPlusConfig, SwinPlusPolicy
-from lerobot_swinplus.policy.backbone_swinplus import PatchEncoder
+from lerobot_swinplus.policy.patch_embedding import PatchEncoder
 from lerobot_swinplus.policy.processor_swinplus import dynamic_objects, resize_bilinear
 
 H, W = 252, 234

@@ -5,10 +5,13 @@ unstacked frames and the explicit CPU attention.
 
 For `bench_eval_paths.py` only: the Preprocessor copies its output to contiguous, the queued frames
 are stacked into one `(B, T * 3, H, W)` image, and the window attention takes SDPA without autograd
-too. Everything else is lerobot-eval's.
+too. With `BENCH_EVAL_PATH=aten_softmax` only the explicit attention's `window_softmax` goes back to aten's
+softmax (the path of commit 65a2a3c). Everything else is lerobot-eval's.
 """
 
 from __future__ import annotations
+
+import os
 
 import torch
 from lerobot.scripts.lerobot_eval import main
@@ -26,7 +29,10 @@ def stacked_frames(self: SwinPlusPolicy, frame: torch.Tensor) -> torch.Tensor:
 
 
 if __name__ == "__main__":
-    SwinPlusPolicy.queued_frames = stacked_frames
-    processor_swinplus._cv2_resize_channels_last = lambda x, size: resize(x, size).contiguous()
-    backbone_swinplus.sdpa_pays = lambda x: True
+    if os.environ.get("BENCH_EVAL_PATH", "old") == "aten_softmax":
+        backbone_swinplus.window_softmax = lambda scores: scores.softmax(dim=-1)
+    else:
+        SwinPlusPolicy.queued_frames = stacked_frames
+        processor_swinplus._cv2_resize_channels_last = lambda x, size: resize(x, size).contiguous()
+        backbone_swinplus.sdpa_pays = lambda x: True
     main()

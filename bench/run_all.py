@@ -47,7 +47,17 @@ BENCHES = {
         "bench/bench_eval_paths.py",
         "--policy.path",
         "runs/main/train/round0/checkpoints/last/pretrained_model",
+        "--paths",
+        "old,aten_softmax,new",
     ],
+    "eval_profile": [
+        "bench/profile_eval.py",
+        "--policy.path",
+        "runs/main/train/round0/checkpoints/last/pretrained_model",
+        "--ops-steps",
+        "100",
+    ],
+    "attention": ["bench/probe_attention.py"],
 }
 
 

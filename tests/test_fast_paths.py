@@ -10,6 +10,7 @@ from lerobot_fixtures import make_config
 from lerobot_swinplus import SwinPlusPolicy
 from lerobot_swinplus.jobs import recipes
 from lerobot_swinplus.policy.modeling_swinplus import combine_heads
+from lerobot_swinplus.policy.swin_ops import window_softmax
 
 # A small Swin+ (same blocks, shifts, masks and heads; fewer pixels and channels) keeps compilation short.
 SMALL = dict(input_size=(72, 78), patch_size=(8, 6), embed_dims=(8, 32), n_obs_steps=2, token_norm="none")
@@ -172,3 +173,20 @@ def test_cpu_inference_attention_runs_explicit_and_training_fused(monkeypatch: p
     assert len(calls) == sum(len(blocks) for blocks in model.stages)
     for e, f in zip(explicit, fused, strict=True):
         torch.testing.assert_close(e, f.detach(), rtol=1e-5, atol=1e-5)
+
+
+@pytest.mark.parametrize("n", [9, 49])
+def test_window_softmax_matches_softmax_and_keeps_autograd(n: int) -> None:
+    """The decomposed softmax of CPU inference equals aten's on 3 x 3 and 7 x 7 window rows, masked
+    entries (-100) included, and with autograd on it is aten's softmax, gradient and all."""
+    g = torch.Generator().manual_seed(0)
+    scores = torch.randn(3, 5, 4, n, n, generator=g) * 4
+    scores[..., 1::3] = -100.0  # a masked key in every third column
+    with torch.no_grad():
+        fast = window_softmax(scores)
+    assert not fast.requires_grad
+    torch.testing.assert_close(fast, scores.softmax(-1), rtol=1e-6, atol=1e-6)
+    torch.testing.assert_close(fast.sum(-1), torch.ones(3, 5, 4, n), rtol=1e-6, atol=1e-6)
+    leaf = scores.clone().requires_grad_(True)
+    weights = window_softmax(leaf)
+    assert weights.grad_fn is not None and "Softmax" in type(weights.grad_fn).__name__

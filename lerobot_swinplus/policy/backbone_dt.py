@@ -20,8 +20,8 @@ from __future__ import annotations
 import torch
 from torch import Tensor, nn
 
-from .backbone_swinplus import PatchEncoder
 from .backbone_vit import TransformerBlock
+from .patch_embedding import PatchEncoder
 
 
 class DecisionTransformerBackbone(nn.Module):

@@ -22,13 +22,11 @@ is how block (b)'s output order is defined and tested.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from functools import partial
-
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from .patch_embedding import Image, LinearPatchEmbedding, PatchEncoder, token_norm
 from .swin_ops import (
     build_attention_mask,
     pad_grid,
@@ -36,22 +34,10 @@ from .swin_ops import (
     relative_position_index,
     window_partition,
     window_reverse,
+    window_softmax,
 )
 
 BLOCK_MODES = ("plain", "shift", "reverse")
-TOKEN_NORMS = ("layer", "none")
-
-
-def token_norm(kind: str, dim: int) -> nn.Module:
-    """The per-token normalisation: LayerNorm (Swin's and Table 3's) or none.
-
-    After background removal most tokens hold (almost) nothing; LayerNorm rescales each token to unit
-    variance, so an empty token speaks as loudly as the one holding the player. `none` keeps the
-    magnitudes (see docs/quality.md for what that does to learning).
-    """
-    if kind not in TOKEN_NORMS:
-        raise ValueError(f"`token_norm` must be one of {TOKEN_NORMS}, got {kind!r}")
-    return nn.LayerNorm(dim) if kind == "layer" else nn.Identity()
 
 
 def block_modes(depth: int) -> tuple[str, ...]:
@@ -70,9 +56,10 @@ def swin_block_modes(depth: int) -> tuple[str, ...]:
 
 
 def sdpa_pays(x: Tensor) -> bool:
-    """Whether fused SDPA beats the explicit attention for `x`: with autograd, or off the CPU. On the CPU
-    without autograd, 3 x 3 windows of 30 games took 5-6 ms a call in SDPA, 2-4.5 ms explicit; with
-    autograd SDPA is 1.4-8x faster (docs/performance.md)."""
+    """Whether to take fused SDPA for `x`: with autograd, or off the CPU. On the CPU without autograd the
+    explicit matmuls with `window_softmax` are 8-20 % faster on 3 x 3 windows (4.0 against 4.3 ms a
+    stage-1 call at 30 games, 0.43 against 0.53 at one); with autograd the two are within 5 %, and
+    SDPA keeps no score tensor for the backward (`bench/probe_attention.py`, docs/performance.md)."""
     return torch.is_grad_enabled() or x.device.type != "cpu"
 
 
@@ -151,7 +138,7 @@ class WindowAttention(nn.Module):
             out = out.view(b, nw, self.num_heads, n, self.head_dim)
         else:
             scores = (q * self.head_dim**-0.5) @ k.transpose(-2, -1) + bias
-            weights = scores.softmax(dim=-1)
+            weights = window_softmax(scores)
             if self.keep_weights:
                 self.last_weights = weights.detach()
             out = F.dropout(weights, dropout, self.training) @ v
@@ -236,68 +223,6 @@ class SwinPlusBlock(nn.Module):
             back = self.preceding_shifts * self.shift
             x = torch.roll(x, shifts=(back, back), dims=(1, 2))
         return x
-
-
-Image = Tensor | tuple[Tensor, ...]
-"""An image backbone's input: the image `(B, C, H, W)`, or its T frames `(B, C / T, H, W)` oldest first,
-the image being their concatenation along the channels (`n_obs_steps` frames at inference)."""
-
-
-def frame_sum(frames: tuple[Tensor, ...], weight: Tensor, bias: Tensor | None, apply: Callable) -> Tensor:
-    """`apply(image, weight, bias)` of a map linear in the image's channels (weight dim 1), from its
-    `frames` unstacked: each frame through its slice of `weight`, summed (equal within rounding)."""
-    parts = weight.chunk(len(frames), dim=1)
-    out = apply(frames[0], parts[0], bias)
-    for frame, part in zip(frames[1:], parts[1:], strict=True):
-        out = out + apply(frame, part, None)
-    return out
-
-
-class PatchEncoder(nn.Module):
-    """Patch Partitioner + convolution (Eq. 2): `(B, C, H, W)` image (or its frames, `Image`) ->
-    `(B, H/ph, W/pw, D)` tokens. For 30 games' two frames, stacking them and one convolution took 40 ms,
-    a convolution per frame 14 ms (docs/performance.md)."""
-
-    def __init__(self, in_channels: int, dim: int, patch: tuple[int, int], norm: str = "layer"):
-        super().__init__()
-        self.proj = nn.Conv2d(in_channels, dim, kernel_size=patch, stride=patch)
-        self.norm = token_norm(norm, dim)
-
-    def forward(self, x: Image) -> Tensor:
-        if isinstance(x, Tensor):
-            y = self.proj(x)
-        else:
-            y = frame_sum(x, self.proj.weight, self.proj.bias, partial(F.conv2d, stride=self.proj.stride))
-        return self.norm(y.permute(0, 2, 3, 1))
-
-
-class LinearPatchEmbedding(nn.Module):
-    """Swin's linear embedding: flatten each patch's pixels and project them,
-    `(B, C, H, W)` -> `(B, H/ph, W/pw, D)`. (The same function class as a conv with kernel = stride =
-    patch; the paper contrasts the two, so the `swin` backbone keeps the linear form.)"""
-
-    def __init__(self, in_channels: int, dim: int, patch: tuple[int, int], norm: str = "layer"):
-        super().__init__()
-        self.patch = patch
-        self.proj = nn.Linear(in_channels * patch[0] * patch[1], dim)
-        self.norm = token_norm(norm, dim)
-
-    def patches(self, x: Tensor) -> Tensor:
-        """`(B, C, H, W)` -> `(B, H/ph, W/pw, C * ph * pw)`, each patch's pixels channel-major."""
-        b, c, h, w = x.shape
-        ph, pw = self.patch
-        # reshape, not view: the Preprocessor's output is channels-last in memory.
-        x = x.reshape(b, c, h // ph, ph, w // pw, pw)
-        return x.permute(0, 2, 4, 1, 3, 5).reshape(b, h // ph, w // pw, -1)
-
-    def forward(self, x: Image) -> Tensor:
-        if isinstance(x, Tensor):
-            return self.norm(self.proj(self.patches(x)))
-
-        def linear(frame: Tensor, weight: Tensor, bias: Tensor | None) -> Tensor:
-            return F.linear(self.patches(frame), weight, bias)
-
-        return self.norm(frame_sum(x, self.proj.weight, self.proj.bias, linear))
 
 
 class PatchMerging(nn.Module):

@@ -12,7 +12,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from .backbone_swinplus import Image, LinearPatchEmbedding
+from .patch_embedding import Image, LinearPatchEmbedding
 
 
 class SelfAttention(nn.Module):

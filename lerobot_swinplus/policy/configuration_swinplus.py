@@ -9,8 +9,8 @@ from lerobot.configs import FeatureType, NormalizationMode, PreTrainedConfig
 from lerobot.optim.schedulers import CosineDecayWithWarmupSchedulerConfig
 from lerobot.utils.constants import ACTION
 
-from .backbone_swinplus import TOKEN_NORMS
 from .optim_swinplus import FusedAdamWConfig, cosine_schedule
+from .patch_embedding import TOKEN_NORMS
 
 # Heads that `select_action` can read from: one of the six block heads, or the mean of their logits.
 HEAD_CHOICES = ("mean", "first", "last", "0", "1", "2", "3", "4", "5")

@@ -24,10 +24,10 @@ from lerobot.utils.constants import ACTION
 from torch import Tensor, nn
 
 from .action_choice import choose, combine_heads, opposite_classes
-from .backbone_swinplus import token_norm
 from .backbones import make_backbone
 from .configuration_swinplus import SwinPlusConfig
 from .model_card import make_model_card
+from .patch_embedding import token_norm
 from .training_extras import WeightAverage, load_average, random_shift
 
 __all__ = ["SwinPlusModel", "SwinPlusPolicy", "combine_heads"]
@@ -167,7 +167,7 @@ class SwinPlusPolicy(PreTrainedPolicy):
         self._still = None
 
     def queued_frames(self, frame: Tensor) -> tuple[Tensor, ...]:
-        """The last `n_obs_steps` frames `(B, 3, H, W)`, oldest first, unstacked (`backbone_swinplus.Image`).
+        """The last `n_obs_steps` frames `(B, 3, H, W)`, oldest first, unstacked (`patch_embedding.Image`).
 
         At an episode's start the first frame fills the queue, as lerobot's delta indices repeat an
         episode's first frame for steps before it in training.

@@ -100,3 +100,17 @@ def relative_position_index(window: int) -> Tensor:
     coords = coords.flatten(1)  # (2, N)
     rel = coords[:, :, None] - coords[:, None, :] + (window - 1)  # (2, N, N), shifted to >= 0
     return rel[0] * (2 * window - 1) + rel[1]
+
+
+def window_softmax(scores: Tensor) -> Tensor:
+    """Softmax over the last dim of attention scores `(..., N, N)`.
+
+    Without autograd on the CPU it is decomposed (subtract the row max, exp, divide by the sum, in
+    place): aten's softmax kernel vectorises along the row, and the rows of a 3 x 3 window are 9 wide,
+    so the three passes over whole tensors were 2.7x faster at 30 games (`bench/probe_attention.py`).
+    Equal to `softmax` within float rounding (3.6e-7 seen).
+    """
+    if torch.is_grad_enabled() or scores.device.type != "cpu":
+        return scores.softmax(dim=-1)
+    weights = (scores - scores.amax(dim=-1, keepdim=True)).exp_()
+    return weights.div_(weights.sum(dim=-1, keepdim=True))
