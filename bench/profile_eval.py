@@ -44,6 +44,7 @@ TOTALS: dict[str, float] = defaultdict(float)
 CALLS: dict[str, int] = defaultdict(int)
 # True while torch.profiler records: those steps are left out of the totals (the profiler slows them).
 PROFILING = {"on": False}
+FIRST_PROFILED = 50  # all 30 games are still alive there
 
 
 def timed(name: str | Callable[..., str], fn: Callable[..., Any]) -> Callable[..., Any]:
@@ -78,21 +79,21 @@ def install_timers(ops_steps: int) -> None:
     SwinPlusBackbone.forward = timed("  of which the network's forward", SwinPlusBackbone.forward)
 
     select = SwinPlusPolicy.select_action
-    state = {"step": 0, "prof": None}
+    first, last = FIRST_PROFILED, FIRST_PROFILED + ops_steps
+    prof = torch.profiler.profile(activities=[torch.profiler.ProfilerActivity.CPU])
+    steps = {"n": 0}
 
     def select_action(self: SwinPlusPolicy, batch: dict, **kwargs: Any) -> torch.Tensor:
-        step = state["step"] = state["step"] + 1
-        PROFILING["on"] = bool(ops_steps) and 50 <= step <= 50 + ops_steps
-        if ops_steps and step == 50:
-            state["prof"] = torch.profiler.profile(activities=[torch.profiler.ProfilerActivity.CPU])
-            state["prof"].__enter__()
+        step = steps["n"] = steps["n"] + 1
+        PROFILING["on"] = bool(ops_steps) and first <= step <= last
+        if ops_steps and step == first:
+            prof.start()
         out = select(self, batch, **kwargs)
-        if state["prof"] is not None and step == 50 + ops_steps:
-            state["prof"].__exit__(None, None, None)
-            table = state["prof"].key_averages().table(sort_by="self_cpu_time_total", row_limit=25)
-            print(f"\ntorch.profiler, select_action of steps 50-{50 + ops_steps} (totals over {ops_steps}):")
+        if ops_steps and step == last:
+            prof.stop()
+            table = prof.key_averages().table(sort_by="self_cpu_time_total", row_limit=25)
+            print(f"\ntorch.profiler, select_action of steps {first}-{last} (totals over {ops_steps}):")
             print(table)
-            state["prof"] = None
         return out
 
     SwinPlusPolicy.select_action = timed("select_action", select_action)

@@ -29,6 +29,7 @@ from torch import Tensor, nn
 from .patch_embedding import Image, LinearPatchEmbedding, PatchEncoder, token_norm
 from .swin_ops import (
     build_attention_mask,
+    cpu_inference,
     pad_grid,
     padded_size,
     relative_position_index,
@@ -60,7 +61,7 @@ def sdpa_pays(x: Tensor) -> bool:
     explicit matmuls with `window_softmax` are 8-20 % faster on 3 x 3 windows (4.0 against 4.3 ms a
     stage-1 call at 30 games, 0.43 against 0.53 at one); with autograd the two are within 5 %, and
     SDPA keeps no score tensor for the backward (`bench/probe_attention.py`, docs/performance.md)."""
-    return torch.is_grad_enabled() or x.device.type != "cpu"
+    return not cpu_inference(x)
 
 
 class WindowAttention(nn.Module):

@@ -102,15 +102,21 @@ def relative_position_index(window: int) -> Tensor:
     return rel[0] * (2 * window - 1) + rel[1]
 
 
+def cpu_inference(x: Tensor) -> bool:
+    """Whether `x` is computed on the CPU without autograd: where the window attention's explicit path
+    and `window_softmax` beat the fused kernels (`bench/probe_attention.py`)."""
+    return not torch.is_grad_enabled() and x.device.type == "cpu"
+
+
 def window_softmax(scores: Tensor) -> Tensor:
     """Softmax over the last dim of attention scores `(..., N, N)`.
 
-    Without autograd on the CPU it is decomposed (subtract the row max, exp, divide by the sum, in
-    place): aten's softmax kernel vectorises along the row, and the rows of a 3 x 3 window are 9 wide,
-    so the three passes over whole tensors were 2.7x faster at 30 games (`bench/probe_attention.py`).
-    Equal to `softmax` within float rounding (3.6e-7 seen).
+    In `cpu_inference` it is decomposed (subtract the row max, exp, divide by the sum, in place):
+    aten's softmax kernel vectorises along the row, and the rows of a 3 x 3 window are 9 wide, so the
+    passes over whole tensors were 2.3-2.6x faster at 30 games (`bench/probe_attention.py`). Equal to
+    `softmax` within float rounding (`tests/test_fast_paths.py` holds them within 1e-6).
     """
-    if torch.is_grad_enabled() or scores.device.type != "cpu":
+    if not cpu_inference(scores):
         return scores.softmax(dim=-1)
     weights = (scores - scores.amax(dim=-1, keepdim=True)).exp_()
     return weights.div_(weights.sum(dim=-1, keepdim=True))
