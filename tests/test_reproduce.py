@@ -150,19 +150,34 @@ def test_repeat_fraction_counts_within_episodes(mspacman_dataset: Path) -> None:
     assert table4_cells.repeat_fraction(mspacman_dataset, [0, 1]) == pytest.approx(expected)
 
 
+def _number(text: str) -> int | float | str:
+    """A flag's value as lerobot-train's parser reads it for a numeric field: "2" -> 2, "1e-4" -> 1e-4."""
+    for cast in (int, float):
+        try:
+            return cast(text)
+        except ValueError:
+            pass
+    return text
+
+
 def test_cells_train_with_the_playing_flags_each_backbone_accepts() -> None:
     from lerobot_swinplus.policy.configuration_swinplus import SwinPlusConfig
 
     for backbone in table4_cells.BACKBONES:
         args = table4_cells.policy_args("playing", backbone)
         assert args[0] == f"--policy.backbone={backbone}" and "--policy.dropout=0.1" in args
-        # Every flag must be one the config takes for that backbone (ViT / DT refuse token_norm=none).
+        # Every flag must be one the config takes for that backbone.
         fields = dict(a.removeprefix("--policy.").split("=", 1) for a in args)
-        fields = {k: int(v) if v.isdigit() else float(v) if k == "dropout" else v for k, v in fields.items()}
+        fields = {k: _number(v) for k, v in fields.items()}
         SwinPlusConfig(**fields)
-    assert "--policy.token_norm=none" in table4_cells.policy_args("playing", "swin")
+    for backbone in table4_cells.BACKBONES:
+        assert "--policy.token_norm=none" in table4_cells.policy_args("playing", backbone)
     assert "--policy.n_obs_steps=2" in table4_cells.policy_args("playing", "vit")
     assert not any("n_obs_steps" in a for a in table4_cells.policy_args("playing", "dt"))
+    # Each backbone's sweep (SWEPT) comes after the recipe, so it wins over the playing flags.
+    for backbone, swept in table4_cells.SWEPT.items():
+        assert table4_cells.policy_args("playing", backbone)[-len(swept) :] == swept
+    assert "--policy.dt_action_dropout=1.0" in table4_cells.policy_args("playing", "dt")
     assert table4_cells.policy_args("paper", "vit") == ("--policy.backbone=vit",)
 
 
@@ -192,6 +207,7 @@ def test_an_interrupted_table_resumes_from_its_finished_cells(mspacman_dataset: 
             *("--dataset.root", str(mspacman_dataset), "--output", str(out), "--backbones", "swinplus"),
             *("--seeds", "1", "--steps", str(steps), "--batch-size", "4", "--eval-episodes", "1"),
             *("--max-episode-steps", "20", "--jobs", "1"),
+            *("--row-flags", "swinplus=--policy.optimizer_lr=0.002"),
         ]
 
     argv = table4()
@@ -200,7 +216,11 @@ def test_an_interrupted_table_resumes_from_its_finished_cells(mspacman_dataset: 
     cell_file = run_dir / table4_cells.CELL_FILE
     weights = run_dir / "train" / "checkpoints" / "last" / "pretrained_model" / "model.safetensors"
     cell = json.loads(cell_file.read_text())
-    assert cell["policy_args"] == list(table4_cells.policy_args("playing", "swinplus"))
+    # --row-flags come after the recipe's flags, so they win (draccus keeps a repeated flag's last value).
+    assert cell["policy_args"] == [
+        *table4_cells.policy_args("playing", "swinplus"),
+        "--policy.optimizer_lr=0.002",
+    ]
     assert cell["game_seeds"] == [1000] and len(cell["scores"]) == 1
     stamp = weights.stat().st_mtime_ns
 
@@ -209,6 +229,8 @@ def test_an_interrupted_table_resumes_from_its_finished_cells(mspacman_dataset: 
 
     with pytest.raises(SystemExit, match=r"--steps \(was 2, now 3\)"):
         cli.main([*table4(steps=3), "--resume"])
+    with pytest.raises(SystemExit, match=r"--row-flags \(was"):
+        cli.main([*argv[:-2], "--resume"])
 
     cell_file.unlink()  # as if interrupted after training: the cell is done again
     cli.main([*argv, "--resume"])
@@ -235,6 +257,8 @@ def test_every_input_is_checked_before_the_output_is_touched(mspacman_dataset: P
         ([*data, *base[:-4], "--seeds", "1,x", "--steps", "2"], "--seeds must be integers"),
         ([*data, *base, "--backbones", "swinplus,resnet"], r"unknown backbone\(s\) \['resnet'\]"),
         ([*data, *base, "--resume"], "--resume and --overwrite exclude each other"),
+        ([*data, *base, "--row-flags", "vit=--policy.optimizer_lr=0.001"], "ROW one of --backbones"),
+        ([*data, *base, "--row-flags", "swinplus=lr=0.001"], "each flag must be --policy.NAME=VALUE"),
     ):
         with pytest.raises(SystemExit, match=said):
             cli.main(argv)

@@ -28,7 +28,6 @@ from lerobot_swinplus.policy.processor_swinplus import SwinPlusPreprocessorStep
         ({"n_obs_steps": 0}, "n_obs_steps"),
         ({"n_obs_steps": 2, "backbone": "dt"}, "n_obs_steps"),
         ({"token_norm": "batch"}, "token_norm"),
-        ({"token_norm": "none", "backbone": "vit"}, "token_norm"),
         ({"scheduler": "step"}, "scheduler"),
         ({"action_selection": "greedy"}, "action_selection"),
         ({"action_lead": -1}, "action_lead"),
@@ -118,6 +117,22 @@ def test_no_token_norm_has_no_layernorm() -> None:
     policy = SwinPlusPolicy(make_config(token_norm="none"))
     assert not any(isinstance(m, torch.nn.LayerNorm) for m in policy.modules())
     assert any(isinstance(m, torch.nn.LayerNorm) for m in SwinPlusPolicy(make_config()).modules())
+
+
+@pytest.mark.parametrize("backbone", ["vit", "dt"])
+def test_no_token_norm_keeps_only_the_transformer_layernorms(backbone: str) -> None:
+    """For ViT and DT, `token_norm=none` removes the patch encoder's and the heads' LayerNorms (as for
+    Swin+); the pre-norm transformer blocks' two each (and DT's input norm) are the architecture's own."""
+
+    def layernorms(policy: SwinPlusPolicy) -> set[str]:
+        return {name for name, m in policy.named_modules() if isinstance(m, torch.nn.LayerNorm)}
+
+    plain = layernorms(SwinPlusPolicy(make_config(backbone=backbone, token_norm="none")))
+    normed = layernorms(SwinPlusPolicy(make_config(backbone=backbone)))
+    blocks = {f"model.backbone.blocks.{i}.norm{j}" for i in range(6) for j in (1, 2)}
+    assert plain == blocks | ({"model.backbone.norm"} if backbone == "dt" else set())
+    patch = "model.backbone.patch_embed.norm" if backbone == "vit" else "model.backbone.frame_encoder.norm"
+    assert normed - plain == {patch} | {f"model.heads.{k}.norm" for k in range(6)}
 
 
 def test_raw_screens_are_refused_with_a_clear_message() -> None:

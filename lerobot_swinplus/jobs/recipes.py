@@ -117,12 +117,11 @@ def fast_training_args(device: str = "cpu") -> tuple[str, ...]:
 
 
 def playing_policy_args(backbone: str) -> tuple[str, ...]:
-    """PLAYING_POLICY for `backbone`, with the flags that backbone accepts: the per-token LayerNorm
-    switch exists only in the Swin backbones (ViT and DT keep their own norms), and the Decision
-    Transformer reads its own context of frames instead of `n_obs_steps`."""
-    dropped = set() if backbone in ("swinplus", "swin") else {"--policy.token_norm"}
-    if backbone == "dt":
-        dropped.add("--policy.n_obs_steps")
+    """PLAYING_POLICY for `backbone`, with the flags that backbone accepts: the Decision Transformer
+    reads its own context of frames instead of `n_obs_steps`. `token_norm=none` applies to every
+    backbone: with the patch encoder's and the heads' LayerNorms, ViT stayed near chance at the
+    table's budget as Swin+ did (docs/backbones.md, "The sweep")."""
+    dropped = {"--policy.n_obs_steps"} if backbone == "dt" else set()
     return tuple(a for a in PLAYING_POLICY if a.split("=", 1)[0] not in dropped)
 
 

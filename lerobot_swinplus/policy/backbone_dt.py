@@ -38,11 +38,13 @@ class DecisionTransformerBackbone(nn.Module):
         num_actions: int,
         mlp_ratio: float = 4.0,
         attn_dropout: float = 0.0,
+        norm: str = "layer",
     ):
         super().__init__()
         grid = (input_size[0] // patch_size[0], input_size[1] // patch_size[1])
         self.context = context
-        self.frame_encoder = PatchEncoder(in_channels, frame_dim, patch_size)
+        # `norm`: the frame encoder's per-token norm; the GPT keeps its own LayerNorms.
+        self.frame_encoder = PatchEncoder(in_channels, frame_dim, patch_size, norm)
         self.state_proj = nn.Linear(grid[0] * grid[1] * frame_dim, dim)
         self.return_embed = nn.Linear(1, dim)
         self.action_embed = nn.Embedding(num_actions, dim)

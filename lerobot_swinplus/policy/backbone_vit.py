@@ -76,10 +76,13 @@ class ViTBackbone(nn.Module):
         num_heads: int,
         mlp_ratio: float = 4.0,
         attn_dropout: float = 0.0,
+        norm: str = "layer",
     ):
         super().__init__()
         self.grid = (input_size[0] // patch_size[0], input_size[1] // patch_size[1])
-        self.patch_embed = LinearPatchEmbedding(in_channels, dim, patch_size)
+        # `norm` is the patch embedding's per-token norm only: the blocks keep their pre-norm
+        # LayerNorms, which normalise a branch's input and leave the residual stream's magnitudes.
+        self.patch_embed = LinearPatchEmbedding(in_channels, dim, patch_size, norm)
         self.pos_embed = nn.Parameter(torch.zeros(1, self.grid[0] * self.grid[1], dim))
         nn.init.trunc_normal_(self.pos_embed, std=0.02)
         self.blocks = nn.ModuleList(

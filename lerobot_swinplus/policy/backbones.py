@@ -47,6 +47,7 @@ def make_backbone(config: SwinPlusConfig) -> nn.Module:
             num_heads=config.vit_heads,
             mlp_ratio=config.mlp_ratio,
             attn_dropout=config.attn_dropout,
+            norm=config.token_norm,
         )
     return DecisionTransformerBackbone(
         **common,
@@ -58,4 +59,5 @@ def make_backbone(config: SwinPlusConfig) -> nn.Module:
         num_actions=config.num_classes,
         mlp_ratio=config.mlp_ratio,
         attn_dropout=config.attn_dropout,
+        norm=config.token_norm,
     )

@@ -70,9 +70,10 @@ class SwinPlusConfig(PreTrainedConfig):
         attn_dropout: dropout on attention weights.
         mask_value: additive mask for padded keys and for keys from other shift regions (Eq. 4-5).
         head_hidden_dim: hidden width of each Action model MLP head.
-        token_norm: per-token normalisation in the Swin+ / Swin backbone and the heads: `layer`
-            (LayerNorm, as in Swin and Table 3) or `none`. After background removal most tokens are
-            empty, and LayerNorm scales each of them to unit variance; see docs/quality.md.
+        token_norm: per-token normalisation in the patch encoder, the Swin+ / Swin blocks and the heads:
+            `layer` (LayerNorm, as in Swin and Table 3) or `none`. After background removal most tokens
+            are empty, and LayerNorm scales each of them to unit variance; see docs/quality.md. ViT and
+            DT keep their transformer blocks' own LayerNorms either way.
         augmented_loss_weight: weight of the shifted blocks' losses; None = 1/sqrt(N), N = number of
             augmented features (Eq. 6).
         inference_head: which head(s) `select_action` reads: "mean" (mean of the six heads' logits),
@@ -271,11 +272,6 @@ class SwinPlusConfig(PreTrainedConfig):
         ):
             if getattr(self, name) not in choices:
                 raise ValueError(f"`{name}` must be one of {choices}, got {getattr(self, name)!r}")
-        if self.token_norm != "layer" and self.backbone not in ("swinplus", "swin"):
-            raise ValueError(
-                f"`token_norm`={self.token_norm!r} is for the swinplus and swin backbones, got "
-                f"backbone {self.backbone!r}"
-            )
         if self.inference_head.isdigit() and int(self.inference_head) >= self.num_block_outputs:
             raise ValueError(
                 f"`inference_head`={self.inference_head} but the model has {self.num_block_outputs} heads"

@@ -56,19 +56,31 @@ def row_backbone(row: str) -> tuple[str, tuple[str, ...]]:
     return VARIANTS.get(row, (row, ()))
 
 
-# Minutes one cell took (train + eval, one thread, two cells side by side on the 2-core machine), mean
-# of the three seeds in the 2026-12 re-run's cell.json files: the longest cells start first, so the
-# last one does not run alone at the end (seed-major order left DT alone for its last ~20 minutes).
-CELL_MINUTES = {"swinplus": 17.7, "swin": 17.0, "vit": 26.6, "dt": 32.3, "swinplus-noshift": 17.7}
+# Minutes one cell took (train + eval, one thread, two cells side by side on the 2-core machine): Swin+
+# and Swin the mean of the three seeds of the 2026-12 re-run, ViT and DT of the backbone sweep's cells
+# (docs/backbones.md). The longest cells start first, so the last one does not run alone at the end
+# (seed-major order left DT alone for its last ~20 minutes).
+CELL_MINUTES = {"swinplus": 17.7, "swin": 17.0, "vit": 28.2, "dt": 41.7, "swinplus-noshift": 17.7}
+
+
+# What each backbone's sweep picked, on top of the playing recipe (docs/backbones.md, "The sweep": one
+# training seed per point at the table's budget, the best mean score on game seeds 2000-2009, never the
+# test seeds). DT without action tokens in its context: with them it copies its last action. Swin+ and
+# Swin keep the table's lr 3e-4 (not swept yet).
+SWEPT = {
+    "vit": ("--policy.optimizer_lr=0.0001",),
+    "dt": ("--policy.dt_action_dropout=1.0", "--policy.optimizer_lr=0.001"),
+}
 
 
 def policy_args(recipe: str, row: str) -> tuple[str, ...]:
-    """The `--policy.*` flags of a cell: the playing recipe's that the row's backbone accepts, or none
-    beyond the backbone (the config's defaults are Table 3's), then the row's own (VARIANTS)."""
+    """The `--policy.*` flags of a cell: the playing recipe's that the row's backbone accepts and its
+    sweep's (SWEPT), or none beyond the backbone (the config's defaults are Table 3's), then the row's
+    own (VARIANTS)."""
     if recipe not in POLICY_RECIPES:
         raise ValueError(f"`policy_recipe` must be one of {POLICY_RECIPES}, got {recipe!r}")
     backbone, own = row_backbone(row)
-    extra = playing_policy_args(backbone) if recipe == "playing" else ()
+    extra = (*playing_policy_args(backbone), *SWEPT.get(backbone, ())) if recipe == "playing" else ()
     return (f"--policy.backbone={backbone}", *extra, *own)
 
 
@@ -104,10 +116,12 @@ def train_one(args: argparse.Namespace, backbone: str, seed: int, steps: int, ga
     logs = run_dir / "logs"
     logs.mkdir(parents=True, exist_ok=True)
     log_freq = max(1, steps // 40)
-    flags = policy_args(args.policy_recipe, backbone)
+    # `--row-flags`: the row's own flags from the command line (a sweep's), after the recipe's.
+    extra = getattr(args, "row_extra", {}).get(backbone, ())
+    flags = policy_args(args.policy_recipe, backbone) + extra
     t0 = time.perf_counter()
     name = f"{backbone} seed {seed}"
-    shown_flags = " ".join((flags[0], *row_backbone(backbone)[1]))
+    shown_flags = " ".join((flags[0], *row_backbone(backbone)[1], *extra))
     train_what = f"lerobot-train {shown_flags} --seed={seed}, {steps} steps"
     with Stage(f"{name}: train", train_what, logs / "train.log", train_progress) as stage:
         text = run(

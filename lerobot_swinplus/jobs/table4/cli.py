@@ -61,7 +61,7 @@ logger = logging.getLogger("swinplus-table4")
 STATE_FILE = "table4.json"
 
 # Flags that do not change a cell's figures (a resumed run may change them).
-NOT_COMPARED = ("output", "overwrite", "resume", "jobs", "docs", "render_only")
+NOT_COMPARED = ("output", "overwrite", "resume", "jobs", "docs", "render_only", "row_extra")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -91,6 +91,14 @@ def build_parser() -> argparse.ArgumentParser:
         choices=POLICY_RECIPES,
         default="playing",
         help="playing: the main job's policy flags (default); paper: Table 3's configuration",
+    )
+    parser.add_argument(
+        "--row-flags",
+        action="append",
+        default=[],
+        metavar="ROW=FLAGS",
+        help="more --policy.* flags for one row, space-separated, after the recipe's (repeatable): how a "
+        "backbone's sweep tries a learning rate, e.g. 'vit=--policy.optimizer_lr=0.001'",
     )
     parser.add_argument("--epochs", type=float, help="training epochs per run (instead of --steps)")
     parser.add_argument(
@@ -140,6 +148,22 @@ def parse_seeds(text: str, flag: str) -> list[int]:
     return seeds
 
 
+def parse_row_flags(items: list[str], backbones: list[str]) -> dict[str, tuple[str, ...]]:
+    """`--row-flags ROW=FLAGS` items -> {row: flags}; each row must be one of the run's, each flag a
+    `--policy.NAME=VALUE`."""
+    extra: dict[str, tuple[str, ...]] = {}
+    for item in items:
+        row, sep, text = item.partition("=")
+        if not sep or row not in backbones:
+            raise _fail(f"--row-flags {item!r}: expected ROW=FLAGS with ROW one of --backbones {backbones}")
+        flags = tuple(text.split())
+        bad = [f for f in flags if not (f.startswith("--policy.") and "=" in f)]
+        if bad or not flags:
+            raise _fail(f"--row-flags {item!r}: each flag must be --policy.NAME=VALUE, got {bad or text!r}")
+        extra[row] = extra.get(row, ()) + flags
+    return extra
+
+
 def check_inputs(args: argparse.Namespace, backbones: list[str], seeds: list[int]) -> dict[int, list[int]]:
     """Refuse every bad input before anything is written or deleted (`--overwrite` included) and before
     the first cell trains: the flags, the dataset (or the AGC release) and the reference report.
@@ -147,6 +171,7 @@ def check_inputs(args: argparse.Namespace, backbones: list[str], seeds: list[int
     unknown = set(backbones) - set(ROWS)
     if unknown or not backbones:
         raise _fail(f"unknown backbone(s) {sorted(unknown)}; choose from {', '.join(ROWS)}")
+    args.row_extra = parse_row_flags(args.row_flags, backbones)
     if args.steps is not None and args.epochs is not None:
         raise _fail("pass --steps or --epochs, not both")
     for name in ("steps", "epochs", "batch_size", "eval_episodes", "jobs", "max_episode_steps"):
