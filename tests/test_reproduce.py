@@ -137,6 +137,18 @@ def test_results_page_has_the_table4_layout(tmp_path: Path) -> None:
     assert "random agent (reference" in text and "expert agent (reference" in text
     assert "scored exactly 60 in every episode" in text  # ties are called ties
     assert (tmp_path / "plots" / "curves.png").is_file() and (tmp_path / "plots" / "scores.png").is_file()
+    assert "sweep picked" not in text  # cells without the swept flags are not described with them
+
+
+def test_results_page_names_the_swept_flags_when_the_cells_had_them(tmp_path: Path) -> None:
+    cells = [cell(b, s, 0.4, [60.0, 70.0]) for b in table4_cells.BACKBONES for s in (1, 2, 3)]
+    for c in cells:
+        c["policy_args"] = list(table4_cells.policy_args("playing", c["backbone"]))
+    info = {**results_info(cells), "policy_recipe": "playing"}
+    results.render(info, tmp_path, None)
+    text = (tmp_path / "results.md").read_text()
+    assert "with the flags each backbone's sweep picked" in text
+    assert "vit: `--policy.backbone=vit" in text and "--policy.optimizer_lr=0.0001`" in text
 
 
 def test_repeat_fraction_counts_within_episodes(mspacman_dataset: Path) -> None:

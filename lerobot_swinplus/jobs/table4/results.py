@@ -11,7 +11,7 @@ import numpy as np
 
 from ..recipes import SCALES
 from ..report import plot_scores
-from .cells import BACKBONES, EVAL_SPLIT, ROWS
+from .cells import BACKBONES, EVAL_SPLIT, ROWS, SWEPT
 from .claims import comparisons, summarise
 
 logger = logging.getLogger("swinplus-table4")
@@ -210,6 +210,9 @@ def _policy_line(info: dict) -> str:
         if recipe == "playing"
         else "the paper's Table 3 configuration"
     )
+    swept = {f for flags in SWEPT.values() for f in flags}
+    if any(swept & set(c.get("policy_args", [])) for c in info["cells"]):
+        what += ', with the flags each backbone\'s sweep picked (docs/backbones.md, "The sweep")'
     flags = {c["backbone"]: " ".join(c.get("policy_args", [])) for c in info["cells"]}
     per = "; ".join(f"{b}: `{f}`" for b, f in flags.items() if f)
     return f"`--policy-recipe {recipe}`, {what}" + (f" ({per})" if per else "")
