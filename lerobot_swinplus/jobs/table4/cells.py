@@ -116,12 +116,14 @@ def train_one(args: argparse.Namespace, backbone: str, seed: int, steps: int, ga
     logs = run_dir / "logs"
     logs.mkdir(parents=True, exist_ok=True)
     log_freq = max(1, steps // 40)
-    # `--row-flags`: the row's own flags from the command line (a sweep's), after the recipe's.
-    extra = getattr(args, "row_extra", {}).get(backbone, ())
-    flags = policy_args(args.policy_recipe, backbone) + extra
+    # `--row-flags` (cli.check_inputs parses them): the row's own flags, a sweep's, after the recipe's.
+    flags = policy_args(args.policy_recipe, backbone) + args.row_extra.get(backbone, ())
     t0 = time.perf_counter()
     name = f"{backbone} seed {seed}"
-    shown_flags = " ".join((flags[0], *row_backbone(backbone)[1], *extra))
+    # The console names every flag beyond the shared playing recipe: the backbone, the row's
+    # (VARIANTS), its sweep's pick (SWEPT) and --row-flags.
+    shared = set(playing_policy_args(row_backbone(backbone)[0]))
+    shown_flags = " ".join(f for f in flags if f not in shared)
     train_what = f"lerobot-train {shown_flags} --seed={seed}, {steps} steps"
     with Stage(f"{name}: train", train_what, logs / "train.log", train_progress) as stage:
         text = run(
