@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -61,11 +62,19 @@ def test_summary_is_over_seeds() -> None:
     assert s["avg_mean"] == pytest.approx(125) and s["avg_std"] == pytest.approx(75) and s["episodes"] == 4
 
 
-def test_paired_difference_pairs_the_same_game_seeds() -> None:
-    cells = [cell("swin", 1, 0.5, [100, 300, 200]), cell("vit", 1, 0.5, [90, 280, 160])]
-    d, se, n = claims.paired_score_difference(cells, "swin", "vit")
-    assert n == 3 and d == pytest.approx(70 / 3)
-    assert se == pytest.approx(np.std([10, 20, 40], ddof=1) / np.sqrt(3))
+def test_paired_difference_is_over_training_seeds_each_paired_by_game() -> None:
+    cells = [cell("swin", 1, 0.5, [100, 300, 200]), cell("vit", 1, 0.4, [90, 280, 160])]
+    cells += [cell("swin", 2, 0.6, [50, 50]), cell("vit", 2, 0.3, [50, 10])]
+    # Seed 2 plays games 1010-1011 against seed 1's 1000-1002: each seed is paired within itself.
+    d, se, seeds, games = claims.paired_score_difference(cells, "swin", "vit")
+    per_seed = [70 / 3, 20.0]
+    assert (seeds, games) == (2, 5) and d == pytest.approx(np.mean(per_seed))
+    assert se == pytest.approx(np.std(per_seed, ddof=1) / np.sqrt(2))
+    d, se, seeds = claims.accuracy_difference(cells, "swin", "vit")
+    assert seeds == 2 and d == pytest.approx(0.2) and se == pytest.approx(0.1)
+    # One training seed: a difference, but no error over seeds, so nothing is called.
+    d, se, seeds, games = claims.paired_score_difference(cells[:2], "swin", "vit")
+    assert (seeds, games) == (1, 3) and np.isnan(se) and claims.verdict(d, se) == claims.UNSEPARATED
 
 
 def test_claims_follow_the_figures() -> None:
@@ -104,8 +113,10 @@ def test_expert_reference_taken_from_a_main_job_report(tmp_path: Path) -> None:
         table4_cells.reference_expert(report, [1002, 1003])
 
 
-def results_info(cells: list[dict]) -> dict:
-    """What swinplus-table4 keeps in results.json around its cells."""
+def results_info(cells: list[dict], random: float = 50.0) -> dict:
+    """What swinplus-table4 keeps in results.json around its cells; the random agent scores `random`
+    on every game seed the cells played (in sorted seed order, as the table plays them)."""
+    played = sorted({g for c in cells for g in c["game_seeds"]})
     return {
         "command": "swinplus-table4",
         "machine": "m",
@@ -122,8 +133,22 @@ def results_info(cells: list[dict]) -> dict:
         "episodes_per_ckpt": 2,
         "cells": cells,
         "reference": {n: {"n": 2, "max": 9, "mean": 5, "std": 1} for n in ("random", "expert")},
-        "reference_scores": {"random": [4.0, 6.0], "expert": [4.0, 6.0]},
+        "reference_scores": {"random": [random] * len(played), "expert": [9.0] * len(played)},
     }
+
+
+def test_a_row_plays_when_every_checkpoint_beats_random_on_28_of_30_games(tmp_path: Path) -> None:
+    cells = [cell(b, s, 0.4, [100.0] * 30) for b in table4_cells.BACKBONES for s in (1, 2, 3)]
+    swin2 = next(c for c in cells if (c["backbone"], c["seed"]) == ("swin", 2))
+    swin2["scores"][:3] = [50.0, 40.0, 60.0]  # below, below, above the random agent's 50 on those seeds
+    info = results_info(cells)
+    assert results.above_random(info, "swin") == [(30, 30), (28, 30), (30, 30)]
+    swin2["scores"][2] = 50.0  # a tie is not above: 27 of 30
+    assert results.above_random(info, "swin")[1] == (27, 30)
+    results.render(info, tmp_path, None)
+    rows = {line.split(" | ")[0]: line for line in (tmp_path / "results.md").read_text().splitlines()}
+    assert "| 27 of 30 (does not play) |" in rows[f"| {results.LABELS['swin']}"]
+    assert "| 30 of 30 |" in rows[f"| {results.LABELS['vit']}"]
 
 
 def test_results_page_has_the_table4_layout(tmp_path: Path) -> None:
@@ -202,11 +227,11 @@ def test_each_backbone_plays_every_game_seed_once_over_its_training_seeds() -> N
         table4_cells.cell_game_seeds(1000, 10, 0, "mixed")
 
 
-def test_cells_start_longest_first_and_every_cell_runs_once() -> None:
+def test_cells_go_seed_by_seed_longest_first_and_every_cell_runs_once() -> None:
     jobs = table4_cells.job_order(["swinplus", "swin", "vit", "dt"], [1, 2, 3])
     assert sorted(jobs) == sorted((b, s) for b in ("swinplus", "swin", "vit", "dt") for s in (1, 2, 3))
-    assert [b for b, _ in jobs[:6]] == ["dt"] * 3 + ["vit"] * 3
-    assert [s for b, s in jobs if b == "swin"] == [1, 2, 3]
+    assert [s for _, s in jobs] == [1] * 4 + [2] * 4 + [3] * 4
+    assert [b for b, _ in jobs[:2]] == ["dt", "vit"]
 
 
 def test_an_interrupted_table_resumes_from_its_finished_cells(mspacman_dataset: Path, tmp_path: Path) -> None:
@@ -214,12 +239,12 @@ def test_an_interrupted_table_resumes_from_its_finished_cells(mspacman_dataset: 
     resume with another budget is refused, naming the flag."""
     out = tmp_path / "t4"
 
-    def table4(steps: int = 2) -> list[str]:
+    def table4(steps: int = 2, row_flags: bool = True) -> list[str]:
         return [
             *("--dataset.root", str(mspacman_dataset), "--output", str(out), "--backbones", "swinplus"),
             *("--seeds", "1", "--steps", str(steps), "--batch-size", "4", "--eval-episodes", "1"),
-            *("--max-episode-steps", "20", "--jobs", "1"),
-            *("--row-flags", "swinplus=--policy.optimizer_lr=0.002"),
+            *("--max-episode-steps", "20", "--jobs", "1", "--docs", str(tmp_path / "docs")),
+            *(("--row-flags", "swinplus=--policy.optimizer_lr=0.002") if row_flags else ()),
         ]
 
     argv = table4()
@@ -242,13 +267,33 @@ def test_an_interrupted_table_resumes_from_its_finished_cells(mspacman_dataset: 
     with pytest.raises(SystemExit, match=r"--steps \(was 2, now 3\)"):
         cli.main([*table4(steps=3), "--resume"])
     with pytest.raises(SystemExit, match=r"--row-flags \(was"):
-        cli.main([*argv[:-2], "--resume"])
+        cli.main([*table4(row_flags=False), "--resume"])
 
     cell_file.unlink()  # as if interrupted after training: the cell is done again
     cli.main([*argv, "--resume"])
     assert cell_file.is_file() and weights.stat().st_mtime_ns != stamp
     with pytest.raises(SystemExit, match="not empty"):
         cli.main(argv)
+
+    # A fresh clone: no run folder, the records committed under --docs. The cell is continued from
+    # them, not trained again (there is no checkpoint to find), and the flags are still compared.
+    kept = json.loads(cell_file.read_text())
+    shutil.rmtree(out)
+    with pytest.raises(SystemExit, match=r"--steps \(was 2, now 3\)"):
+        cli.main([*table4(steps=3), "--resume"])
+    assert not out.exists()  # refused before anything was copied
+    cli.main([*argv, "--resume"])
+    assert json.loads(cell_file.read_text()) == kept and not weights.exists()
+    # A kept cell whose flags are not what this code trains with is refused, naming it.
+    cell_file.write_text(json.dumps({**kept, "policy_args": ["--policy.backbone=swin"]}))
+    with pytest.raises(SystemExit, match=r"swinplus seed 1 trained with \['--policy.backbone=swin'\]"):
+        cli.main([*argv, "--resume"])
+    records = tmp_path / "docs" / table4_cells.RECORDS
+    assert sorted(p.relative_to(records).as_posix() for p in records.rglob("*.json")) == [
+        "references.json",
+        "swinplus/seed1/cell.json",
+        "table4.json",
+    ]
 
 
 def test_every_input_is_checked_before_the_output_is_touched(mspacman_dataset: Path, tmp_path: Path) -> None:

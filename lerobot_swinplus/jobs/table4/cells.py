@@ -42,6 +42,11 @@ GAME_SEED_MODES = ("spread", "same")
 
 CELL_FILE = "cell.json"
 
+# Under `--docs DIR`: a copy of the run's records (its flags, the reference scores, each finished cell's
+# cell.json, no checkpoints), so that `--resume` on a fresh clone, which has no run folder, continues
+# the table from the cells committed with the docs. The table takes hours; a session does not.
+RECORDS = Path("results") / "cells"
+
 # The paper's four rows, each a `--policy.backbone`.
 BACKBONES = ("swinplus", "swin", "vit", "dt")
 # Rows beyond the paper's, each a backbone and the flags that make it: Swin+ with its shifts off (the
@@ -58,16 +63,20 @@ def row_backbone(row: str) -> tuple[str, tuple[str, ...]]:
 
 # Minutes one cell took (train + eval, one thread, two cells side by side on the 2-core machine): Swin+
 # and Swin the mean of the three seeds of the 2026-12 re-run, ViT and DT of the backbone sweep's cells
-# (docs/backbones.md). The longest cells start first, so the last one does not run alone at the end
-# (seed-major order left DT alone for its last ~20 minutes).
+# (docs/backbones.md). Within a training seed the longest cells start first, so the last one does not
+# run alone at the end; the seeds go in order, so an interrupted table has whole seeds done (every row
+# of a finished seed can be paired) rather than one row done for every seed.
 CELL_MINUTES = {"swinplus": 17.7, "swin": 17.0, "vit": 28.2, "dt": 41.7, "swinplus-noshift": 17.7}
 
 
 # What each backbone's sweep picked, on top of the playing recipe (docs/backbones.md, "The sweep": one
 # training seed per point at the table's budget, the best mean score on game seeds 2000-2009, never the
 # test seeds). DT without action tokens in its context: with them it copies its last action. Swin+ and
-# Swin keep the table's lr 3e-4 (not swept yet).
+# Swin share one rate (the comparison that isolates the shifts needs the same flags; the shift-off row
+# takes Swin+'s): the one with the higher mean of their two points, 1e-3 (1,620 against 1,421 at 3e-4).
 SWEPT = {
+    "swinplus": ("--policy.optimizer_lr=0.001",),
+    "swin": ("--policy.optimizer_lr=0.001",),
     "vit": ("--policy.optimizer_lr=0.0001",),
     "dt": ("--policy.dt_action_dropout=1.0", "--policy.optimizer_lr=0.001"),
 }
@@ -85,8 +94,9 @@ def policy_args(recipe: str, row: str) -> tuple[str, ...]:
 
 
 def job_order(backbones: list[str], seeds: list[int]) -> list[tuple[str, int]]:
-    """(backbone, seed) cells, longest first (CELL_MINUTES), seeds in the given order within a backbone."""
-    return sorted(((b, s) for s in seeds for b in backbones), key=lambda job: -CELL_MINUTES[job[0]])
+    """(backbone, seed) cells, seed by seed in the given order, the longest first within a seed
+    (CELL_MINUTES)."""
+    return [(b, s) for s in seeds for b in sorted(backbones, key=lambda b: -CELL_MINUTES[b])]
 
 
 def cell_game_seeds(first: int, per_cell: int, seed_index: int, mode: str) -> list[int]:
@@ -103,11 +113,46 @@ def cell_game_seeds(first: int, per_cell: int, seed_index: int, mode: str) -> li
     return list(range(start, start + per_cell))
 
 
+def record(args: argparse.Namespace, relative: str, obj: dict) -> None:
+    """`obj` as `<output>/<relative>`, and with `--docs DIR` also as `DIR/results/cells/<relative>`."""
+    write_json_atomic(args.output / relative, obj)
+    if args.docs:
+        copy = args.docs / RECORDS / relative
+        copy.parent.mkdir(parents=True, exist_ok=True)
+        write_json_atomic(copy, obj)
+
+
+def cell_flags(args: argparse.Namespace, row: str) -> tuple[str, ...]:
+    """The `--policy.*` flags a row's cells train with: policy_args, then the row's `--row-flags`."""
+    return policy_args(args.policy_recipe, row) + args.row_extra.get(row, ())
+
+
+def kept_cell_problems(args: argparse.Namespace, per_seed: dict[int, list[int]]) -> list[str]:
+    """What differs between each cell a `--resume` would keep and what this code would train and play
+    for it: the table's flags are compared on resume, but a row's flags also come from the code
+    (`SWEPT`, the playing recipe), which a later checkout may have changed."""
+    problems = []
+    for row in args.backbones_list:
+        for seed, game_seeds in per_seed.items():
+            path = args.output / row / f"seed{seed}" / CELL_FILE
+            if not path.is_file():
+                continue
+            kept = json.loads(path.read_text())
+            if kept["policy_args"] != list(cell_flags(args, row)):
+                problems.append(
+                    f"{row} seed {seed} trained with {kept['policy_args']}, now {list(cell_flags(args, row))}"
+                )
+            if kept["game_seeds"] != game_seeds:
+                problems.append(f"{row} seed {seed} played game seeds {kept['game_seeds']}, now {game_seeds}")
+    return problems
+
+
 def train_one(args: argparse.Namespace, backbone: str, seed: int, steps: int, game_seeds: list[int]) -> dict:
     """Train, measure held-out accuracy, play the game, write the model card: one Table 4 cell.
 
     With `--resume`, a cell whose `cell.json` exists is read back instead; any other leftover of the
-    cell (an interrupted run's partial training) is removed first."""
+    cell (an interrupted run's partial training) is removed first. The cell's record is also kept
+    under `--docs` (`record`)."""
     run_dir = args.output / backbone / f"seed{seed}"
     if args.resume and (run_dir / CELL_FILE).is_file():
         logger.info("%s seed %d: kept from the interrupted run", backbone, seed)
@@ -116,8 +161,7 @@ def train_one(args: argparse.Namespace, backbone: str, seed: int, steps: int, ga
     logs = run_dir / "logs"
     logs.mkdir(parents=True, exist_ok=True)
     log_freq = max(1, steps // 40)
-    # `--row-flags` (cli.check_inputs parses them): the row's own flags, a sweep's, after the recipe's.
-    flags = policy_args(args.policy_recipe, backbone) + args.row_extra.get(backbone, ())
+    flags = cell_flags(args, backbone)
     t0 = time.perf_counter()
     name = f"{backbone} seed {seed}"
     # The console names every flag beyond the shared playing recipe: the backbone, the row's
@@ -196,7 +240,7 @@ def train_one(args: argparse.Namespace, backbone: str, seed: int, steps: int, ga
         "train_s": train_s,
         "total_s": time.perf_counter() - t0,
     }
-    write_json_atomic(run_dir / CELL_FILE, cell)
+    record(args, f"{backbone}/seed{seed}/{CELL_FILE}", cell)
     return cell
 
 
@@ -231,7 +275,7 @@ def reference_scores(args: argparse.Namespace, game_seeds: list[int]) -> tuple[l
                 "expert", game_seeds, _env_kwargs(args), progress=False, workers=BASELINE_WORKERS
             )
         stage.done(f"random {np.mean(random_scores):.0f}, expert {np.mean(expert_scores):.0f}")
-    write_json_atomic(path, {"random": random_scores, "expert": expert_scores})
+    record(args, path.name, {"random": random_scores, "expert": expert_scores})
     return random_scores, expert_scores
 
 

@@ -2,9 +2,9 @@
 
 A cell is one (backbone, training seed) run as `swinplus-table4` keeps it: `heldout` (its held-out
 accuracy), `scores` (its games) and `game_seeds` (the seed of each game). A claim "A > B" is called
-only when the difference is beyond `SEPARATION` standard errors; closer than that it is "not
-separated", which is also what exact ties are (every backbone scoring 60 used to read as "does not
-agree", as if another backbone had won).
+only when the difference is beyond `SEPARATION` standard errors over training seeds (each seed's
+difference paired by game seed); closer than that it is "not separated", which is also what exact
+ties are (every backbone scoring 60 used to read as "does not agree", as if another backbone had won).
 """
 
 from __future__ import annotations
@@ -13,7 +13,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-# Standard errors a difference must exceed before a claim is called either way (about a 95 % test).
+# Standard errors a difference must exceed before a claim is called either way: about a 95 % test
+# with many training seeds, about 90 % with six (Student's t with 5 degrees of freedom).
 SEPARATION = 2.0
 AGREES, DISAGREES, UNSEPARATED = "agrees", "does not agree", "not separated"
 NAMES = {
@@ -43,39 +44,61 @@ def summarise(cells: list[dict], backbone: str) -> dict:
     }
 
 
-def paired_score_difference(cells: list[dict], a: str, b: str) -> tuple[float, float, int]:
-    """Mean and standard error of (score of `a` - score of `b`) over the games both played with the
-    same training seed and game seed, and how many such pairs there are.
+def _by_seed(cells: list[dict], backbone: str) -> dict[int, dict]:
+    return {c["seed"]: c for c in cells if c["backbone"] == backbone}
 
-    Pairing by game seed takes the seeds' own difficulty out of the comparison; with one game per
-    seed the pairs are independent, so the standard error is std / sqrt(N).
+
+def _over_seeds(per_seed: list[float]) -> tuple[float, float]:
+    """Mean and standard error over training seeds (NaN with one seed: no spread to measure)."""
+    d = np.asarray(per_seed, dtype=float)
+    se = float(d.std(ddof=1) / np.sqrt(len(d))) if len(d) > 1 else float("nan")
+    return float(d.mean()), se
+
+
+def paired_score_difference(cells: list[dict], a: str, b: str) -> tuple[float, float, int, int]:
+    """Mean and standard error over training seeds of (score of `a` - score of `b`), and how many
+    training seeds and games that rests on.
+
+    Each training seed gives one difference: the mean over the game seeds both of its checkpoints
+    played of the game-by-game difference (pairing by game takes the seeds' own difficulty out).
+    The standard error is over those per-seed differences, because the training seed, not the game,
+    is what dominates a backbone's score (one recipe has scored 1,363-2,019 across seeds); an error
+    over games alone would hide that.
     """
-
-    def keyed(backbone: str) -> dict[tuple[int, int], float]:
-        return {
-            (c["seed"], g): float(s)
-            for c in cells
-            if c["backbone"] == backbone
-            for g, s in zip(c["game_seeds"], c["scores"], strict=True)
-        }
-
-    ka, kb = keyed(a), keyed(b)
-    d = np.array([ka[k] - kb[k] for k in sorted(ka.keys() & kb.keys())])
-    if len(d) < 2:
-        raise ValueError(f"{a} and {b} share {len(d)} (training seed, game seed) pairs; need >= 2")
-    return float(d.mean()), float(d.std(ddof=1) / np.sqrt(len(d))), len(d)
+    sa, sb = _by_seed(cells, a), _by_seed(cells, b)
+    per_seed, games = [], 0
+    for seed in sorted(sa.keys() & sb.keys()):
+        ka = dict(zip(sa[seed]["game_seeds"], sa[seed]["scores"], strict=True))
+        kb = dict(zip(sb[seed]["game_seeds"], sb[seed]["scores"], strict=True))
+        shared = sorted(ka.keys() & kb.keys())
+        if shared:
+            per_seed.append(float(np.mean([ka[g] - kb[g] for g in shared])))
+            games += len(shared)
+    if not per_seed:
+        raise ValueError(f"{a} and {b} share no (training seed, game seed) pair")
+    return (*_over_seeds(per_seed), len(per_seed), games)
 
 
-def accuracy_difference(summary: dict[str, dict], a: str, b: str) -> tuple[float, float]:
-    """Mean and standard error of (accuracy of `a` - accuracy of `b`) over training seeds (unpaired:
-    a seed means nothing shared across architectures)."""
-    xa, xb = np.asarray(summary[a]["accs"]), np.asarray(summary[b]["accs"])
-    var = sum(x.var(ddof=1) / len(x) if len(x) > 1 else 0.0 for x in (xa, xb))
-    return float(xa.mean() - xb.mean()), float(np.sqrt(var))
+def accuracy_difference(cells: list[dict], a: str, b: str) -> tuple[float, float, int]:
+    """Mean and standard error over training seeds of (held-out accuracy of `a` - that of `b`),
+    paired by training seed (the same split and the same sampling seed for both), and the number of
+    seeds."""
+    sa, sb = _by_seed(cells, a), _by_seed(cells, b)
+    per_seed = [sa[s]["heldout"] - sb[s]["heldout"] for s in sorted(sa.keys() & sb.keys())]
+    if not per_seed:
+        raise ValueError(f"{a} and {b} share no training seed")
+    return (*_over_seeds(per_seed), len(per_seed))
+
+
+# A difference this many standard errors large is separated at SEPARATION about 80 % of the time
+# (SEPARATION + 0.84): what "no difference larger than X detectable" means in the claims.
+DETECTABLE = SEPARATION + 0.84
 
 
 def verdict(diff: float, se: float) -> str:
     """AGREES when `diff` > 0 beyond SEPARATION standard errors, DISAGREES when < 0 beyond them."""
+    if np.isnan(se):
+        return UNSEPARATED
     if diff > 0 and diff > SEPARATION * se:
         return AGREES
     if diff < 0 and -diff > SEPARATION * se:
@@ -98,22 +121,24 @@ def comparisons(summary: dict[str, dict], cells: list[dict]) -> list[str]:
     def claim(text: str, pairs: list[tuple[str, str]], diff: Callable, unit: str) -> None:
         parts, verdicts = [], []
         for a, b in pairs:
-            d, se, *rest = diff(a, b)
+            d, se, seeds, *games = diff(a, b)
             verdicts.append(verdict(d, se))
             digits = 1 if unit == "points" else 0
-            parts.append(f"{NAMES[a]} - {NAMES[b]} {d:+.{digits}f} ± {se:.{digits}f}")
-        how = (
-            "held-out accuracy in percentage points, ± one standard error over training seeds"
-            if unit == "points"
-            else f"score per game, paired over {rest[0]} games on the same game seeds, ± one standard error"
-        )
+            part = f"{NAMES[a]} - {NAMES[b]} {d:+.{digits}f} ± "
+            part += f"{se:.{digits}f}" if not np.isnan(se) else "- (one training seed)"
+            if verdicts[-1] == UNSEPARATED and not np.isnan(se) and se > 0:
+                part += f", no difference beyond ±{DETECTABLE * se:.{digits}f} detectable"
+            parts.append(part)
+        what = "held-out accuracy in percentage points" if unit == "points" else "score per game"
+        over = f"{seeds} training seeds" + (f", {games[0]} games paired by game seed" if games else "")
+        how = f"{what}, paired by training seed, ± one standard error over training seeds ({over})"
         out.append(f"- {text}: **{combine(verdicts)}** here ({'; '.join(parts)}; {how}).")
 
-    def acc(a: str, b: str) -> tuple[float, float]:
-        d, se = accuracy_difference(summary, a, b)
-        return 100 * d, 100 * se
+    def acc(a: str, b: str) -> tuple[float, float, int]:
+        d, se, n = accuracy_difference(cells, a, b)
+        return 100 * d, 100 * se, n
 
-    def score(a: str, b: str) -> tuple[float, float, int]:
+    def score(a: str, b: str) -> tuple[float, float, int, int]:
         return paired_score_difference(cells, a, b)
 
     claim(

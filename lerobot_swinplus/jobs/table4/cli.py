@@ -13,8 +13,10 @@ figures into the checkpoint (a hub-format folder).
 A random agent (and the expert, unless a main-job report on the same seeds is given) gives the
 reference rows on the same game seeds: served from the baseline cache where it holds those games
 (`baseline_cache`: the same scores, keyed on everything they depend on), else played. `--jobs`
-runs (backbone, seed) pairs side by side, one CPU thread each. Each finished cell is kept as `<backbone>/seed<S>/cell.json`: `--resume`
-continues an interrupted run from the cells it completed (a 12-cell table takes hours here).
+runs (backbone, seed) pairs side by side, one CPU thread each. Each finished cell is kept as
+`<backbone>/seed<S>/cell.json`: `--resume` continues an interrupted run from the cells it completed
+(a 30-cell table takes longer than a session here). With `--docs DIR` the records are also kept under
+`DIR/results/cells/` (no checkpoints), so that `--resume --docs DIR` continues on a fresh clone.
 
 Output: `<output>/results.md` (and, with `--docs DIR`, `DIR/results.md` plus its plots in
 `DIR/results/`), `<output>/results.json`, the runs under `<output>/<backbone>/seed<S>/`.
@@ -39,16 +41,19 @@ from lerobot.datasets import LeRobotDatasetMetadata
 from ..commands import GAME, REPO_ID, agc_release_problem, bin_path, run, score_stats, spacing_args
 from ..console import Stage, shown
 from ..recipes import SCALES
-from ..run_folder import changed_flags, flag_values, write_json_atomic
+from ..run_folder import changed_flags, flag_values
 from ..validation import heldout_episodes
 from .cells import (
     BACKBONES,
     EVAL_SPLIT,
     GAME_SEED_MODES,
     POLICY_RECIPES,
+    RECORDS,
     ROWS,
     cell_game_seeds,
     job_order,
+    kept_cell_problems,
+    record,
     reference_expert,
     reference_scores,
     repeat_fraction,
@@ -61,7 +66,7 @@ logger = logging.getLogger("swinplus-table4")
 STATE_FILE = "table4.json"
 
 # Flags that do not change a cell's figures (a resumed run may change them).
-NOT_COMPARED = ("output", "overwrite", "resume", "jobs", "docs", "render_only", "row_extra")
+NOT_COMPARED = ("output", "overwrite", "resume", "jobs", "docs", "render_only", "row_extra", "backbones_list")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -172,6 +177,7 @@ def check_inputs(args: argparse.Namespace, backbones: list[str], seeds: list[int
     if unknown or not backbones:
         raise _fail(f"unknown backbone(s) {sorted(unknown)}; choose from {', '.join(ROWS)}")
     args.row_extra = parse_row_flags(args.row_flags, backbones)
+    args.backbones_list = backbones
     if args.steps is not None and args.epochs is not None:
         raise _fail("pass --steps or --epochs, not both")
     for name in ("steps", "epochs", "batch_size", "eval_episodes", "jobs", "max_episode_steps"):
@@ -241,6 +247,11 @@ def main(argv: list[str] | None = None) -> None:
         return
     per_seed = check_inputs(args, backbones, seeds)
     prepare_output(args)
+    if args.resume and (problems := kept_cell_problems(args, per_seed)):
+        raise _fail(
+            "--resume: cells kept from the interrupted run differ from what this code runs: "
+            + "; ".join(problems)
+        )
     t_start = time.perf_counter()
 
     if args.agc_root:
@@ -290,6 +301,7 @@ def main(argv: list[str] | None = None) -> None:
         "expert_from": str(args.reference_report) if args.reference_report else None,
         "cells": cells,
         "wall_s": time.perf_counter() - t_start,
+        "jobs": args.jobs,
     }
     info["heldout_repeat_fraction"] = repeat_fraction(args.dataset_root, held)
     (args.output / "results.json").write_text(json.dumps(info, indent=1))
@@ -298,14 +310,26 @@ def main(argv: list[str] | None = None) -> None:
 
 
 def prepare_output(args: argparse.Namespace) -> None:
-    """An empty output folder, or with `--resume` the interrupted run's (same flags, named if not)."""
+    """An empty output folder, or with `--resume` the interrupted run's (same flags, named if not).
+
+    With `--resume --docs DIR` and no run folder (a fresh clone), the folder is rebuilt from the records
+    kept under DIR (`cells.RECORDS`: flags, reference scores, finished cells). A new run with `--docs`
+    starts those records afresh."""
     state = args.output / STATE_FILE
+    records = args.docs / RECORDS if args.docs else None
     if args.resume:
-        if not state.is_file():
+        source = state
+        if not state.is_file() and records is not None and (records / STATE_FILE).is_file():
+            source = records / STATE_FILE
+        if not source.is_file():
             raise _fail(f"--resume: {shown(args.output)} holds no {STATE_FILE} (run without --resume)")
-        differ = changed_flags(json.loads(state.read_text()), flag_values(args, NOT_COMPARED))
+        differ = changed_flags(json.loads(source.read_text()), flag_values(args, NOT_COMPARED))
         if differ:
             raise _fail("--resume: flags differ from the interrupted run's: " + "; ".join(differ))
+        if source != state:
+            shutil.copytree(records, args.output, dirs_exist_ok=True)
+            kept = len(list(records.glob("*/seed*/cell.json")))
+            logger.info("continuing from the %d cell(s) kept in %s", kept, shown(records))
         return
     if args.output.exists() and any(args.output.iterdir()):
         if not args.overwrite:
@@ -314,7 +338,9 @@ def prepare_output(args: argparse.Namespace) -> None:
             )
         shutil.rmtree(args.output)
     args.output.mkdir(parents=True, exist_ok=True)
-    write_json_atomic(state, flag_values(args, NOT_COMPARED))
+    if records is not None:
+        shutil.rmtree(records, ignore_errors=True)
+    record(args, STATE_FILE, flag_values(args, NOT_COMPARED))
 
 
 if __name__ == "__main__":

@@ -66,7 +66,7 @@ def write_results(path: Path, plots: str, info: dict) -> None:
         "",
         f"    {info['command']}",
         "",
-        f"Machine: {info['machine']}. Wall time {info['wall_s'] / 60:.0f} min.",
+        f"Machine: {info['machine']}. {_time_line(info)}",
         "",
         f"- Data: {info['dataset']} ({info['frames']} frames, {info['episodes']} episodes); lerobot-train's "
         f"`--dataset.eval_split={EVAL_SPLIT}` holds out episode(s) {info['heldout_episodes']}, "
@@ -86,8 +86,8 @@ def write_results(path: Path, plots: str, info: dict) -> None:
         f"{info['episodes_per_ckpt'] * len(info['seeds'])} per backbone.",
         "- Accuracy: the held-out accuracy of the head(s) `select_action` uses (`inference_head=mean`), "
         "mean ± std over training seeds. Best score: the best episode over all seeds. Average score: "
-        "mean ± std over training seeds of each seed's mean score. The claims below compare backbones "
-        "game by game on the same game seeds instead, with standard errors.",
+        "mean ± std over training seeds of each seed's mean score. The claims below pair backbones by "
+        "training seed and by game seed instead, with standard errors over training seeds.",
         *(
             [
                 f"- Expert scores: taken from `{info['expert_from']}`, a `swinplus-pipeline` report played on "
@@ -97,21 +97,26 @@ def write_results(path: Path, plots: str, info: dict) -> None:
             else []
         ),
         "",
-        "| Model | Accuracy (ours) | Best score (ours) | Avg. score (ours) | Accuracy (paper) | "
-        "Best (paper) | Avg. (paper) |",
-        "|---|---|---|---|---|---|---|",
+        "- Above random: games of a checkpoint that scored more than the random agent on the same game "
+        "seed, the fewest over the row's checkpoints (a row plays when that is >= "
+        f"{PLAYS_FRACTION:.0%} of its games: 28 of 30).",
+        "",
+        "| Model | Accuracy (ours) | Best score (ours) | Avg. score (ours) | Above random (fewest) | "
+        "Accuracy (paper) | Best (paper) | Avg. (paper) |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for b in s:
         p = PAPER.get(b, ("-", "-", "-"))
         lines.append(
             f"| {LABELS[b]} | {100 * s[b]['acc_mean']:.1f} ± {100 * s[b]['acc_std']:.1f} % | "
-            f"{s[b]['best']:.0f} | {s[b]['avg_mean']:.1f} ± {s[b]['avg_std']:.1f} | {p[0]} % | {p[1]} | {p[2]} |"
+            f"{s[b]['best']:.0f} | {s[b]['avg_mean']:.1f} ± {s[b]['avg_std']:.1f} | "
+            f"{_above_random_text(info, b)} | {p[0]} % | {p[1]} | {p[2]} |"
         )
     for name in ("random", "expert"):
         r = ref[name]
         lines.append(
             f"| {name} agent (reference, {r['n']} episodes) | - | {r['max']:.0f} | {r['mean']:.1f} ± {r['std']:.1f}"
-            " (over episodes) | - | - | - |"
+            " (over episodes) | - | - | - | - |"
         )
     lines += [
         "",
@@ -196,6 +201,43 @@ def _stuck_backbones(cells: list[dict]) -> list[str]:
     ]
 
 
+# A row plays when each of its checkpoints beats the random agent on at least this share of its games
+# (issue 24: 28 of 30).
+PLAYS_FRACTION = 28 / 30
+
+
+def above_random(info: dict, backbone: str) -> list[tuple[int, int]]:
+    """(games above the random agent's score on the same game seed, games) per checkpoint of `backbone`.
+
+    The random agent's scores in `reference_scores` are in the order of the sorted game seeds of all
+    cells (as swinplus-table4 plays them)."""
+    played = sorted({g for c in info["cells"] for g in c["game_seeds"]})
+    random = dict(zip(played, info["reference_scores"]["random"], strict=True))
+    return [
+        (sum(s > random[g] for g, s in zip(c["game_seeds"], c["scores"], strict=True)), len(c["scores"]))
+        for c in info["cells"]
+        if c["backbone"] == backbone
+    ]
+
+
+def _above_random_text(info: dict, backbone: str) -> str:
+    counts = above_random(info, backbone)
+    above, games = min(counts, key=lambda x: x[0] / x[1])
+    plays = all(a >= PLAYS_FRACTION * n for a, n in counts)
+    return f"{above} of {games}" + ("" if plays else " (does not play)")
+
+
+def _time_line(info: dict) -> str:
+    """This invocation's wall time and the cells' own time (a resumed run's wall counts only its part)."""
+    cell_h = sum(c.get("total_s", 0.0) for c in info["cells"]) / 3600
+    jobs = info.get("jobs", 1)
+    return (
+        f"Wall time of this invocation {info['wall_s'] / 60:.0f} min (a resumed run's counts only its own "
+        f"part). The {len(info['cells'])} cells took {cell_h:.1f} h of one-thread time, {jobs} side by side: "
+        f"about {cell_h / jobs:.1f} h of wall time for the whole table run without a break."
+    )
+
+
 def _budget_note(info: dict) -> str:
     main_job = SCALES["default"]
     if info["steps"] == main_job.steps and info["batch_size"] == main_job.batch_size:
@@ -206,7 +248,7 @@ def _budget_note(info: dict) -> str:
 def _policy_line(info: dict) -> str:
     recipe = info.get("policy_recipe", "paper")
     what = (
-        "the main job's playing recipe at the learning rate of Table 3 (docs/quality.md)"
+        "the main job's playing recipe (docs/quality.md) at the learning rate of Table 3 unless said"
         if recipe == "playing"
         else "the paper's Table 3 configuration"
     )
