@@ -11,8 +11,11 @@ Upstream's fix (#4314, after 0.6.1) reads each key through a `select_columns` vi
 only that column. `install()` gives lerobot 0.6's `DatasetReader` the same method: the items are
 the same tensors (`tests/test_column_reads.py` compares every key, padding included), and nothing in
 site-packages changes. The plugin installs it when it is imported, which `lerobot-train` does
-before it builds its dataset; DataLoader workers inherit it. `SWINPLUS_COLUMN_READS=0` leaves
-lerobot's own method in place (the old path, for `bench/bench_train_paths.py`).
+before it builds its dataset. A forked DataLoader worker inherits it; a spawned one, lerobot 0.6.1's
+default (`--dataloader_multiprocessing_context=spawn`), imports no plugin and reads without it, so
+every job here asks lerobot for fork (`jobs.commands.WORKER_CONTEXT`), and a `lerobot-train` of
+one's own should too (or `--num_workers=0`). `SWINPLUS_COLUMN_READS=0` leaves lerobot's own method
+in place (the old path, for `bench/bench_train_paths.py`).
 """
 
 from __future__ import annotations

@@ -127,6 +127,10 @@ def run(cmd: list[str], log_file: Path, threads: int | None = None) -> str:
     return finish(start(cmd, log_file, threads), log_file)
 
 
+# lerobot-train's loader-worker start method for every job here (see train_command).
+WORKER_CONTEXT = ("--dataloader_multiprocessing_context=fork",)
+
+
 def train_command(
     dataset: Path,
     out: Path,
@@ -173,6 +177,11 @@ def train_command(
         f"--steps={steps}",
         f"--batch_size={batch_size}",
         "--num_workers=1",
+        # lerobot 0.6.1 starts its loader workers with spawn, and a spawned worker imports none of the
+        # plugins, so it reads the dataset without the plugin's one-column reads (`column_reads`): a
+        # dt sample, with 35 rewards in its window, took ~130 ms there against ~13 ms with them. A
+        # forked worker inherits them. The items are the same either way (tests/test_column_reads.py).
+        *WORKER_CONTEXT,
         f"--log_freq={log_freq}",
         f"--save_freq={steps}",
         f"--seed={seed}",
