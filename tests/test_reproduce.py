@@ -231,7 +231,8 @@ def test_cells_go_seed_by_seed_longest_first_and_every_cell_runs_once() -> None:
     jobs = table4_cells.job_order(["swinplus", "swin", "vit", "dt"], [1, 2, 3])
     assert sorted(jobs) == sorted((b, s) for b in ("swinplus", "swin", "vit", "dt") for s in (1, 2, 3))
     assert [s for _, s in jobs] == [1] * 4 + [2] * 4 + [3] * 4
-    assert [b for b, _ in jobs[:2]] == ["dt", "vit"]
+    minutes = [table4_cells.CELL_MINUTES[b] for b, s in jobs if s == 2]
+    assert minutes == sorted(minutes, reverse=True)  # the longest first within a seed
 
 
 def test_an_interrupted_table_resumes_from_its_finished_cells(mspacman_dataset: Path, tmp_path: Path) -> None:

@@ -61,12 +61,12 @@ def row_backbone(row: str) -> tuple[str, tuple[str, ...]]:
     return VARIANTS.get(row, (row, ()))
 
 
-# Minutes one cell took (train + eval, one thread, two cells side by side on the 2-core machine): Swin+
-# and Swin the mean of the three seeds of the 2026-12 re-run, ViT and DT of the backbone sweep's cells
-# (docs/backbones.md). Within a training seed the longest cells start first, so the last one does not
-# run alone at the end; the seeds go in order, so an interrupted table has whole seeds done (every row
-# of a finished seed can be paired) rather than one row done for every seed.
-CELL_MINUTES = {"swinplus": 17.7, "swin": 17.0, "vit": 28.2, "dt": 41.7, "swinplus-noshift": 17.7}
+# Minutes one cell took (train, held-out accuracy, 30 games; one thread, two cells side by side on the
+# 2-core machine, forked loader workers): training seed 1 of the 2026-12-18 table. Within a training
+# seed the longest cells start first, so the last one does not run alone at the end; the seeds go in
+# order, so an interrupted table has whole seeds done (every row of a finished seed can be paired)
+# rather than one row done for every seed.
+CELL_MINUTES = {"swinplus": 17.7, "swin": 22.5, "vit": 32.4, "dt": 16.6, "swinplus-noshift": 20.2}
 
 
 # What each backbone's sweep picked, on top of the playing recipe (docs/backbones.md, "The sweep": one
