@@ -127,21 +127,22 @@ def cell_flags(args: argparse.Namespace, row: str) -> tuple[str, ...]:
     return policy_args(args.policy_recipe, row) + args.row_extra.get(row, ())
 
 
-def kept_cell_problems(args: argparse.Namespace, per_seed: dict[int, list[int]]) -> list[str]:
+def kept_cell_problems(
+    args: argparse.Namespace, rows: list[str], per_seed: dict[int, list[int]]
+) -> list[str]:
     """What differs between each cell a `--resume` would keep and what this code would train and play
     for it: the table's flags are compared on resume, but a row's flags also come from the code
     (`SWEPT`, the playing recipe), which a later checkout may have changed."""
     problems = []
-    for row in args.backbones_list:
+    for row in rows:
+        flags = list(cell_flags(args, row))
         for seed, game_seeds in per_seed.items():
             path = args.output / row / f"seed{seed}" / CELL_FILE
             if not path.is_file():
                 continue
             kept = json.loads(path.read_text())
-            if kept["policy_args"] != list(cell_flags(args, row)):
-                problems.append(
-                    f"{row} seed {seed} trained with {kept['policy_args']}, now {list(cell_flags(args, row))}"
-                )
+            if kept["policy_args"] != flags:
+                problems.append(f"{row} seed {seed} trained with {kept['policy_args']}, now {flags}")
             if kept["game_seeds"] != game_seeds:
                 problems.append(f"{row} seed {seed} played game seeds {kept['game_seeds']}, now {game_seeds}")
     return problems

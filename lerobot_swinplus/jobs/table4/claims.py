@@ -35,7 +35,6 @@ def summarise(cells: list[dict], backbone: str) -> dict:
     return {
         "acc_mean": float(np.mean(acc)),
         "acc_std": float(np.std(acc)),
-        "accs": acc,
         "best": float(max(all_scores)),
         "avg_mean": float(np.mean(seed_means)),
         "avg_std": float(np.std(seed_means)),

@@ -66,7 +66,7 @@ logger = logging.getLogger("swinplus-table4")
 STATE_FILE = "table4.json"
 
 # Flags that do not change a cell's figures (a resumed run may change them).
-NOT_COMPARED = ("output", "overwrite", "resume", "jobs", "docs", "render_only", "row_extra", "backbones_list")
+NOT_COMPARED = ("output", "overwrite", "resume", "jobs", "docs", "render_only", "row_extra")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -177,7 +177,6 @@ def check_inputs(args: argparse.Namespace, backbones: list[str], seeds: list[int
     if unknown or not backbones:
         raise _fail(f"unknown backbone(s) {sorted(unknown)}; choose from {', '.join(ROWS)}")
     args.row_extra = parse_row_flags(args.row_flags, backbones)
-    args.backbones_list = backbones
     if args.steps is not None and args.epochs is not None:
         raise _fail("pass --steps or --epochs, not both")
     for name in ("steps", "epochs", "batch_size", "eval_episodes", "jobs", "max_episode_steps"):
@@ -247,7 +246,7 @@ def main(argv: list[str] | None = None) -> None:
         return
     per_seed = check_inputs(args, backbones, seeds)
     prepare_output(args)
-    if args.resume and (problems := kept_cell_problems(args, per_seed)):
+    if args.resume and (problems := kept_cell_problems(args, backbones, per_seed)):
         raise _fail(
             "--resume: cells kept from the interrupted run differ from what this code runs: "
             + "; ".join(problems)
