@@ -176,6 +176,28 @@ def test_results_page_names_the_swept_flags_when_the_cells_had_them(tmp_path: Pa
     assert "vit: `--policy.backbone=vit" in text and "--policy.optimizer_lr=0.0001`" in text
 
 
+def test_results_page_repeats_the_sweep_table_of_backbones_md(tmp_path: Path) -> None:
+    cells = [cell(b, s, 0.4, [60.0, 70.0]) for b in table4_cells.ROWS for s in (1, 2, 3)]
+    for c in cells:
+        c["policy_args"] = list(table4_cells.policy_args("playing", c["backbone"]))
+    info = {**results_info(cells), "policy_recipe": "playing"}
+    docs = tmp_path / "docs"
+    docs.mkdir()
+    sweep = "| row | score |\n|---|---|\n| `vit` | 1,571.0 |"
+    (docs / "backbones.md").write_text(
+        f"before\n{results.SWEEP_MARKERS[0]}\n{sweep}\n{results.SWEEP_MARKERS[1]}\nafter\n"
+    )
+    results.render(info, tmp_path, docs)
+    text = (docs / "results.md").read_text()
+    section = text[text.index("## Each backbone's recipe and its sweep") : text.index("## Plots")]
+    assert sweep in section and "before" not in section and "after" not in section
+    assert "- `dt`: `--policy.dt_action_dropout=1.0` `--policy.optimizer_lr=0.001`" in section
+    assert "- `swinplus-noshift`: `--policy.optimizer_lr=0.001` `--policy.shift_size=0`" in section
+    (docs / "backbones.md").write_text("no markers\n")
+    results.render(info, tmp_path, docs)
+    assert "which this install lacks" in (docs / "results.md").read_text()
+
+
 def test_repeat_fraction_counts_within_episodes(mspacman_dataset: Path) -> None:
     from lerobot.datasets import LeRobotDataset
 

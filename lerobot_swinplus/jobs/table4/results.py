@@ -11,7 +11,7 @@ import numpy as np
 
 from ..recipes import SCALES
 from ..report import plot_scores
-from .cells import BACKBONES, EVAL_SPLIT, ROWS, SWEPT
+from .cells import BACKBONES, EVAL_SPLIT, ROWS, SWEPT, row_backbone
 from .claims import comparisons, summarise
 
 logger = logging.getLogger("swinplus-table4")
@@ -56,7 +56,8 @@ def plot_learning_curves(cells: list[dict], path: Path) -> None:
     plt.close(fig)
 
 
-def write_results(path: Path, plots: str, info: dict) -> None:
+def write_results(path: Path, plots: str, info: dict, sweep: list[str] | None = None) -> None:
+    """results.md from a results.json's content; `sweep` is the sweep's table (`read_sweep_table`)."""
     s = info["summary"]
     ref = info["reference"]
     lines = [
@@ -156,6 +157,7 @@ def write_results(path: Path, plots: str, info: dict) -> None:
         ]
     else:
         lines += _stuck_backbones(info["cells"])
+    lines += ["", "## Each backbone's recipe and its sweep", "", *sweep_section(info, sweep)]
     lines += [
         "",
         "## Plots",
@@ -199,6 +201,47 @@ def _stuck_backbones(cells: list[dict]) -> list[str]:
         "the ghosts take every life), so the claims above compare playing backbones with ones that do not."
         + (f" Last logged training loss per head, mean over seeds and heads: {losses}." if losses else ""),
     ]
+
+
+# The sweep's table in docs/backbones.md sits between these markers; results.md repeats it, so that the
+# table and the sweep that chose its recipes are read together (and the sweep has one source).
+SWEEP_MARKERS = ("<!-- sweep:table -->", "<!-- /sweep:table -->")
+# docs/ of the checkout this module runs from (an editable install); absent in a wheel.
+REPO_DOCS = Path(__file__).resolve().parents[3] / "docs"
+
+
+def read_sweep_table(docs: Path | None) -> list[str] | None:
+    """The sweep's markdown table from `docs/backbones.md` (DIR given with `--docs`, else this checkout's
+    docs/), or None where there is no such file or block."""
+    path = (docs or REPO_DOCS) / "backbones.md"
+    if not path.is_file():
+        return None
+    text = path.read_text()
+    start, end = (text.find(m) for m in SWEEP_MARKERS)
+    if start < 0 or end < start:
+        return None
+    return text[start + len(SWEEP_MARKERS[0]) : end].strip().splitlines()
+
+
+def sweep_section(info: dict, sweep: list[str] | None) -> list[str]:
+    """Each row's flags beyond the playing recipe (what its sweep picked, and the row's own), then the
+    sweep's points."""
+    lines = ["Each row's flags beyond the playing recipe (its sweep's pick, then the row's own):", ""]
+    for b in dict.fromkeys(c["backbone"] for c in info["cells"]):
+        backbone, own = row_backbone(b)
+        cell_args = next(c.get("policy_args", []) for c in info["cells"] if c["backbone"] == b)
+        picked = [f for f in cell_args if f in (*SWEPT.get(backbone, ()), *own)]
+        lines.append(f"- `{b}`: " + (" ".join(f"`{f}`" for f in picked) or "none"))
+    lines += [
+        "",
+        'The sweep (docs/backbones.md, "The sweep"): one training seed per point at this table\'s budget, '
+        "picked on game seeds 2000-2009, never on the test seeds above; the flags column lists each point's "
+        "policy flags beyond `--policy.backbone`. The rule: the best mean score; Swin+ and Swin (and the "
+        "shift-off row) share the rate with the higher mean of their two points, so that the rows that "
+        "isolate the shifts differ only in the backbone.",
+        "",
+    ]
+    return lines + (sweep or ["(the sweep's table is in docs/backbones.md, which this install lacks)"])
 
 
 # A row plays when each of its checkpoints beats the random agent on at least this share of its games
@@ -273,7 +316,8 @@ def render(info: dict, output: Path, docs: Path | None) -> None:
         logger.info("not every backbone of the paper ran: no results.md (the plots are in %s)", plots_dir)
         return
     info["summary"] = {b: summarise(cells, b) for b in backbones}
-    write_results(output / "results.md", "plots", info)
+    sweep = read_sweep_table(docs)
+    write_results(output / "results.md", "plots", info, sweep)
     if docs:
         shutil.copytree(plots_dir, docs / "results", dirs_exist_ok=True)
-        write_results(docs / "results.md", "results", info)
+        write_results(docs / "results.md", "results", info, sweep)
