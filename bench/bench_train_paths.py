@@ -7,8 +7,13 @@ Every run is the main job's own command (`stages.train_command`: its recipe's po
 one loader worker, the training seed) on the same dataset for the same `--steps`; only the path
 differs:
 
-- `old`: the path before issue 22 (lerobot 0.6.1's delta-timestamp reads, eager PyTorch, fp32);
-- `reads`: the plugin's one-column delta-timestamp reads (`lerobot_swinplus.column_reads`) alone;
+- `old`: the path before issue 22: lerobot 0.6.1's spawned loader workers (its default
+  `--dataloader_multiprocessing_context=spawn`; a spawned worker imports no plugin) with lerobot's
+  delta-timestamp reads, eager PyTorch, fp32;
+- `fork` (not in the default `--paths`): forked loader workers (`commands.WORKER_CONTEXT`, what every
+  job here asks for) with lerobot's reads (`SWINPLUS_COLUMN_READS=0`): the worker start alone;
+- `reads`: forked workers with the plugin's one-column delta-timestamp reads
+  (`lerobot_swinplus.column_reads`), eager, fp32;
 - `new`: every fast path (`recipes.fast_training_args("cpu")`: column reads, the compiled
   training step, bf16 autocast where the CPU has bf16 hardware). The main job takes the compiled
   step on a CPU without bf16 only for runs long enough to pay for its compilation;
@@ -37,9 +42,11 @@ from pathlib import Path
 from bench_lerobot_train import parse_steps
 
 from lerobot_swinplus.column_reads import ENV_SWITCH
-from lerobot_swinplus.jobs.commands import stage_env, train_command
+from lerobot_swinplus.jobs.commands import WORKER_CONTEXT, stage_env, train_command
 from lerobot_swinplus.jobs.recipes import SCALES, fast_training_args, has_fast_bf16, merge_policy_args
 
+# lerobot 0.6.1's default, which the jobs here override (WORKER_CONTEXT).
+SPAWN = "--dataloader_multiprocessing_context=spawn"
 _FIGURE = re.compile(r"(updt_s|data_s):([0-9.]+)")
 
 
@@ -50,7 +57,7 @@ def run_path(path: str, root: Path, steps: int, log_freq: int) -> dict:
     batch = 64 if path == "new_b64" else recipe.batch_size
     steps, log_freq = steps * recipe.batch_size // batch, max(1, log_freq * recipe.batch_size // batch)
     env = stage_env()
-    env[ENV_SWITCH] = "0" if path == "old" else "1"
+    env[ENV_SWITCH] = "0" if path in ("old", "fork") else "1"
     with tempfile.TemporaryDirectory() as tmp:
         # A fresh compiler cache per run: every compiled run pays a cold compilation, as on a new machine.
         env["TORCHINDUCTOR_CACHE_DIR"] = str(Path(tmp) / "inductor")
@@ -63,6 +70,8 @@ def run_path(path: str, root: Path, steps: int, log_freq: int) -> dict:
             log_freq=log_freq,
             policy_args=merge_policy_args(recipe.policy_args, extra),
         )
+        if path == "old":
+            cmd = [SPAWN if arg in WORKER_CONTEXT else arg for arg in cmd]
         t0 = time.perf_counter()
         proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
         wall = time.perf_counter() - t0

@@ -123,7 +123,8 @@ def comparisons(summary: dict[str, dict], cells: list[dict]) -> list[str]:
             d, se, seeds, *games = diff(a, b)
             verdicts.append(verdict(d, se))
             digits = 1 if unit == "points" else 0
-            part = f"{NAMES[a]} - {NAMES[b]} {d:+.{digits}f} ± "
+            # round first, so that a difference of -0.3 reads +0, not -0
+            part = f"{NAMES[a]} - {NAMES[b]} {round(d, digits) + 0.0:+.{digits}f} ± "
             part += f"{se:.{digits}f}" if not np.isnan(se) else "- (one training seed)"
             if verdicts[-1] == UNSEPARATED and not np.isnan(se) and se > 0:
                 part += f", no difference beyond ±{DETECTABLE * se:.{digits}f} detectable"
@@ -177,9 +178,10 @@ def comparisons(summary: dict[str, dict], cells: list[dict]) -> list[str]:
     best = {b: summary[b]["best"] for b in ("swinplus", "swin", "vit", "dt")}
     rivals = max(best[b] for b in ("swin", "vit", "dt"))
     called = verdict(best["swinplus"] - rivals, 0.0)
+    games = min(sum(len(c["scores"]) for c in cells if c["backbone"] == b) for b in best)
     out.append(
         "- Swin+ has the highest best score (paper: 1700 vs 780, 500, 680): "
         f"**{called}** here ({', '.join(f'{NAMES[b]} {v:.0f}' for b, v in best.items())}; "
-        "the best of 30 games has no error bar, so this is the weakest of the checks)."
+        f"the best of each row's {games} games has no error bar, so this is the weakest of the checks)."
     )
     return out
