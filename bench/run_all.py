@@ -25,6 +25,7 @@ DOC = ROOT / "docs" / "performance.md"
 BENCHES = {
     "train": ["bench/bench_train.py"],
     "inference": ["bench/bench_inference.py"],
+    "compile_inference": ["bench/probe_compile_inference.py"],
     "loader": ["bench/bench_loader.py", "--dataset.root", "runs/main/data/round0"],
     "lerobot_train": [
         "bench/bench_lerobot_train.py",
