@@ -7,7 +7,8 @@ Each variant is the swinplus policy of bench_inference with its inference forwar
 `torch.compile(model.forward, ...)`: `compile` is `compile_inference` as the policy does it (mode
 "default"), `max-autotune-nc` is mode "max-autotune-no-cudagraphs" (inductor's C++ GEMM templates
 compete with aten's), `freezing` folds the weights into the graph as constants, `+cpp` adds
-inductor's C++ wrapper (no Python between the kernels). The compilation happens in three warm-up
+inductor's C++ wrapper (no Python between the kernels); `bf16` runs the call under bf16 autocast, as
+lerobot-eval does with `--policy.use_amp=true` (worth it only on bf16 hardware). The compilation happens in three warm-up
 calls and is printed. The variants are timed round-robin, call by call, on one thread, so load drift
 hits them alike: the ratios to eager are the figures to read on a loaded machine. Every variant's
 logits are checked against eager's on the same frames (`--atol`).
@@ -28,6 +29,8 @@ VARIANTS: dict[str, dict | str | None] = {
     "max-autotune-nc": "max-autotune-no-cudagraphs",
     "freezing": {"freezing": True},
     "freezing+cpp": {"freezing": True, "cpp_wrapper": True},
+    "bf16": None,
+    "compile+bf16": {},
 }
 
 
@@ -42,14 +45,16 @@ def variant(name: str):
         kwargs = {"mode": how} if isinstance(how, str) else {"options": how}
         policy._compiled["inference"] = torch.compile(policy.model.forward, dynamic=None, **kwargs)
 
+    autocast = torch.autocast("cpu", dtype=torch.bfloat16, enabled=name.endswith("bf16"))
+
     def call(obs: dict[str, np.ndarray]) -> torch.Tensor:
-        with torch.inference_mode():
+        with torch.inference_mode(), autocast:
             return post(select(pre(to_tensors(obs))))
 
     def logits(obs: dict[str, np.ndarray]) -> torch.Tensor:
         policy.reset()  # no memo: the network runs
-        with torch.inference_mode():
-            return policy.action_logits(pre(to_tensors(obs)))
+        with torch.inference_mode(), autocast:
+            return policy.action_logits(pre(to_tensors(obs))).float()
 
     return call, logits
 
@@ -60,7 +65,7 @@ def main() -> None:
     )
     parser.add_argument("--calls", type=int, default=400)
     parser.add_argument("--variants", default=",".join(VARIANTS))
-    parser.add_argument("--atol", type=float, default=1e-4)
+    parser.add_argument("--atol", type=float, default=1e-4, help="for fp32; bf16 gets 100x")
     args = parser.parse_args()
     names = [v for v in args.variants.split(",") if v]
     if unknown := [v for v in names if v not in VARIANTS]:
@@ -89,7 +94,8 @@ def main() -> None:
     print("|---|---|---|---|")
     for name, ts in times.items():
         diff = float((logits[name]({"pixels": frames[0]}) - reference).abs().max())
-        flag = "" if diff <= args.atol else f" (over {args.atol})"
+        atol = args.atol * (100 if name.endswith("bf16") else 1)
+        flag = "" if diff <= atol else f" (over {atol})"
         p50 = float(np.median(ts))
         print(f"| {name} | {1000 * p50:.2f} | {p50 / base:.2f} | {diff:.1e}{flag} |")
 
