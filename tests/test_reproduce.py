@@ -282,6 +282,7 @@ def test_an_interrupted_table_resumes_from_its_finished_cells(mspacman_dataset: 
         "--policy.optimizer_lr=0.002",
     ]
     assert cell["game_seeds"] == [1000] and len(cell["scores"]) == 1
+    assert cell["dataset"] == table4_cells.dataset_fingerprint(mspacman_dataset)
     stamp = weights.stat().st_mtime_ns
 
     cli.main([*argv, "--resume"])
@@ -311,6 +312,15 @@ def test_an_interrupted_table_resumes_from_its_finished_cells(mspacman_dataset: 
     cell_file.write_text(json.dumps({**kept, "policy_args": ["--policy.backbone=swin"]}))
     with pytest.raises(SystemExit, match=r"swinplus seed 1 trained with \['--policy.backbone=swin'\]"):
         cli.main([*argv, "--resume"])
+    # So is one trained on other data (a fresh clone makes the dataset again); a record from before
+    # the fingerprint, without one, is kept on its flags.
+    cell_file.write_text(json.dumps({**kept, "dataset": "0" * 16}))
+    with pytest.raises(
+        SystemExit, match="swinplus seed 1 trained on a dataset with fingerprint 0000000000000000"
+    ):
+        cli.main([*argv, "--resume"])
+    cell_file.write_text(json.dumps({k: v for k, v in kept.items() if k != "dataset"}))
+    cli.main([*argv, "--resume"])
     records = tmp_path / "docs" / table4_cells.RECORDS
     assert sorted(p.relative_to(records).as_posix() for p in records.rglob("*.json")) == [
         "references.json",

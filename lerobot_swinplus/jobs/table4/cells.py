@@ -6,6 +6,7 @@ its result in `<output>/<backbone>/seed<S>/cell.json`, which is how `--resume` s
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import logging
 import shutil
@@ -27,7 +28,7 @@ from ..commands import (
     score_stats,
     train_command,
 )
-from ..console import Stage, bar_progress, train_progress
+from ..console import Stage, bar_progress, shown, train_progress
 from ..recipes import playing_policy_args
 from ..run_folder import write_json_atomic
 
@@ -127,12 +128,26 @@ def cell_flags(args: argparse.Namespace, row: str) -> tuple[str, ...]:
     return policy_args(args.policy_recipe, row) + args.row_extra.get(row, ())
 
 
+def dataset_fingerprint(root: Path) -> str:
+    """16 hex digits of the SHA-256 of every frame's episode, frame index and action, in file order:
+    the dataset a cell trained on, without hashing its images (which the same recording gives)."""
+    digest = hashlib.sha256()
+    for f in sorted((root / "data").rglob("*.parquet")):
+        df = pd.read_parquet(f, columns=["episode_index", "frame_index", "action"])
+        for column in ("episode_index", "frame_index"):
+            digest.update(df[column].to_numpy(np.int64).tobytes())
+        digest.update(np.concatenate([np.ravel(a) for a in df["action"]]).astype(np.int64).tobytes())
+    return digest.hexdigest()[:16]
+
+
 def kept_cell_problems(
-    args: argparse.Namespace, rows: list[str], per_seed: dict[int, list[int]]
+    args: argparse.Namespace, rows: list[str], per_seed: dict[int, list[int]], dataset: str
 ) -> list[str]:
     """What differs between each cell a `--resume` would keep and what this code would train and play
     for it: the table's flags are compared on resume, but a row's flags also come from the code
-    (`SWEPT`, the playing recipe), which a later checkout may have changed."""
+    (`SWEPT`, the playing recipe), which a later checkout may have changed, and on a fresh clone the
+    dataset is made again (`dataset`: its `dataset_fingerprint`). Cells recorded before the
+    fingerprint was (2026-12-20) carry none, and only their flags and game seeds are compared."""
     problems = []
     for row in rows:
         flags = list(cell_flags(args, row))
@@ -145,11 +160,19 @@ def kept_cell_problems(
                 problems.append(f"{row} seed {seed} trained with {kept['policy_args']}, now {flags}")
             if kept["game_seeds"] != game_seeds:
                 problems.append(f"{row} seed {seed} played game seeds {kept['game_seeds']}, now {game_seeds}")
+            if kept.get("dataset", dataset) != dataset:
+                problems.append(
+                    f"{row} seed {seed} trained on a dataset with fingerprint {kept['dataset']}, "
+                    f"{shown(args.dataset_root)} has {dataset}"
+                )
     return problems
 
 
-def train_one(args: argparse.Namespace, backbone: str, seed: int, steps: int, game_seeds: list[int]) -> dict:
-    """Train, measure held-out accuracy, play the game, write the model card: one Table 4 cell.
+def train_one(
+    args: argparse.Namespace, backbone: str, seed: int, steps: int, game_seeds: list[int], dataset: str
+) -> dict:
+    """Train, measure held-out accuracy, play the game, write the model card: one Table 4 cell, which
+    records `dataset` (the training data's `dataset_fingerprint`).
 
     With `--resume`, a cell whose `cell.json` exists is read back instead; any other leftover of the
     cell (an interrupted run's partial training) is removed first. The cell's record is also kept
@@ -233,6 +256,7 @@ def train_one(args: argparse.Namespace, backbone: str, seed: int, steps: int, ga
         "seed": seed,
         "policy_args": list(flags),
         "game_seeds": game_seeds,
+        "dataset": dataset,
         "checkpoint": str(ckpt.relative_to(args.output)),
         "heldout": heldout["selected"],
         "heldout_heads": heldout["heads"],

@@ -51,6 +51,7 @@ from .cells import (
     RECORDS,
     ROWS,
     cell_game_seeds,
+    dataset_fingerprint,
     job_order,
     kept_cell_problems,
     record,
@@ -246,17 +247,18 @@ def main(argv: list[str] | None = None) -> None:
         return
     per_seed = check_inputs(args, backbones, seeds)
     prepare_output(args)
-    if args.resume and (problems := kept_cell_problems(args, backbones, per_seed)):
-        raise _fail(
-            "--resume: cells kept from the interrupted run differ from what this code runs: "
-            + "; ".join(problems)
-        )
     t_start = time.perf_counter()
 
     if args.agc_root:
         args.dataset_root = args.output / "dataset"
         convert_agc(args)
     args.dataset_root = args.dataset_root.resolve()
+    dataset = dataset_fingerprint(args.dataset_root)
+    if args.resume and (problems := kept_cell_problems(args, backbones, per_seed, dataset)):
+        raise _fail(
+            "--resume: cells kept from the interrupted run differ from what this code runs: "
+            + "; ".join(problems)
+        )
     meta = LeRobotDatasetMetadata(args.repo_id, root=args.dataset_root)
     held = heldout_episodes(meta, EVAL_SPLIT)
     lengths = list(meta.episodes["length"])
@@ -269,7 +271,7 @@ def main(argv: list[str] | None = None) -> None:
 
     jobs = job_order(backbones, seeds)
     with ThreadPoolExecutor(max_workers=args.jobs) as pool:
-        futures = [pool.submit(train_one, args, b, s, steps, per_seed[s]) for b, s in jobs]
+        futures = [pool.submit(train_one, args, b, s, steps, per_seed[s], dataset) for b, s in jobs]
         # The reference agents play on this thread meanwhile (they are light next to training).
         random_scores, expert_scores = reference_scores(args, game_seeds)
         cells = [f.result() for f in futures]
