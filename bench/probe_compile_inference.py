@@ -7,11 +7,12 @@ Each variant is the swinplus policy of bench_inference with its inference forwar
 `torch.compile(model.forward, ...)`: `compile` is `compile_inference` as the policy does it (mode
 "default"), `max-autotune-nc` is mode "max-autotune-no-cudagraphs" (inductor's C++ GEMM templates
 compete with aten's), `freezing` folds the weights into the graph as constants, `+cpp` adds
-inductor's C++ wrapper (no Python between the kernels); `bf16` runs the call under bf16 autocast, as
-lerobot-eval does with `--policy.use_amp=true` (worth it only on bf16 hardware). The compilation happens in three warm-up
-calls and is printed. The variants are timed round-robin, call by call, on one thread, so load drift
-hits them alike: the ratios to eager are the figures to read on a loaded machine. Every variant's
-logits are checked against eager's on the same frames (`--atol`).
+inductor's C++ wrapper (no Python between the kernels); the `bf16` variants run the call under bf16
+autocast, as lerobot-eval does with `--policy.use_amp=true` (worth it only on bf16 hardware). The
+compilation happens in three warm-up calls and is printed. The variants are timed round-robin, call
+by call, on one thread, so load drift hits them alike: the ratios to eager are the figures to read
+on a loaded machine. Every variant's logits are checked against eager's on the same frames
+(`--atol`, 100x for bf16).
 """
 
 from __future__ import annotations
@@ -23,14 +24,15 @@ import numpy as np
 import torch
 from bench_inference import parts
 
-VARIANTS: dict[str, dict | str | None] = {
-    "eager": None,
-    "compile": {},
-    "max-autotune-nc": "max-autotune-no-cudagraphs",
-    "freezing": {"freezing": True},
-    "freezing+cpp": {"freezing": True, "cpp_wrapper": True},
-    "bf16": None,
-    "compile+bf16": {},
+# name: (torch.compile's mode or options, None for eager; bf16 autocast)
+VARIANTS: dict[str, tuple[dict | str | None, bool]] = {
+    "eager": (None, False),
+    "compile": ({}, False),
+    "max-autotune-nc": ("max-autotune-no-cudagraphs", False),
+    "freezing": ({"freezing": True}, False),
+    "freezing+cpp": ({"freezing": True, "cpp_wrapper": True}, False),
+    "bf16": (None, True),
+    "compile+bf16": ({}, True),
 }
 
 
@@ -39,13 +41,13 @@ def variant(name: str):
     torch.manual_seed(0)  # the same weights for every variant
     to_tensors, pre, select, post = parts("swinplus")
     policy = select.__self__
-    how = VARIANTS[name]
+    how, bf16 = VARIANTS[name]
     if how is not None:
         policy.config.compile_inference = True
         kwargs = {"mode": how} if isinstance(how, str) else {"options": how}
         policy._compiled["inference"] = torch.compile(policy.model.forward, dynamic=None, **kwargs)
 
-    autocast = torch.autocast("cpu", dtype=torch.bfloat16, enabled=name.endswith("bf16"))
+    autocast = torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16)
 
     def call(obs: dict[str, np.ndarray]) -> torch.Tensor:
         with torch.inference_mode(), autocast:
@@ -94,7 +96,7 @@ def main() -> None:
     print("|---|---|---|---|")
     for name, ts in times.items():
         diff = float((logits[name]({"pixels": frames[0]}) - reference).abs().max())
-        atol = args.atol * (100 if name.endswith("bf16") else 1)
+        atol = args.atol * (100 if VARIANTS[name][1] else 1)
         flag = "" if diff <= atol else f" (over {atol})"
         p50 = float(np.median(ts))
         print(f"| {name} | {1000 * p50:.2f} | {p50 / base:.2f} | {diff:.1e}{flag} |")

@@ -128,15 +128,24 @@ def cell_flags(args: argparse.Namespace, row: str) -> tuple[str, ...]:
     return policy_args(args.policy_recipe, row) + args.row_extra.get(row, ())
 
 
-def dataset_fingerprint(root: Path) -> str:
-    """16 hex digits of the SHA-256 of every frame's episode, frame index and action, in file order:
-    the dataset a cell trained on, without hashing its images (which the same recording gives)."""
-    digest = hashlib.sha256()
+def frame_labels(root: Path) -> list[pd.DataFrame]:
+    """Each parquet file's frames (in file order) as `episode_index`, `frame_index` and `action`
+    (int64, the class index), read without their images."""
+    labels = []
     for f in sorted((root / "data").rglob("*.parquet")):
         df = pd.read_parquet(f, columns=["episode_index", "frame_index", "action"])
-        for column in ("episode_index", "frame_index"):
+        df["action"] = np.array([np.ravel(a)[0] for a in df["action"]], dtype=np.int64)
+        labels.append(df)
+    return labels
+
+
+def dataset_fingerprint(root: Path) -> str:
+    """16 hex digits of the SHA-256 of `frame_labels`, file by file: the dataset a cell trained on,
+    without hashing its images (which the same recording gives)."""
+    digest = hashlib.sha256()
+    for df in frame_labels(root):
+        for column in ("episode_index", "frame_index", "action"):
             digest.update(df[column].to_numpy(np.int64).tobytes())
-        digest.update(np.concatenate([np.ravel(a) for a in df["action"]]).astype(np.int64).tobytes())
     return digest.hexdigest()[:16]
 
 
@@ -147,7 +156,7 @@ def kept_cell_problems(
     for it: the table's flags are compared on resume, but a row's flags also come from the code
     (`SWEPT`, the playing recipe), which a later checkout may have changed, and on a fresh clone the
     dataset is made again (`dataset`: its `dataset_fingerprint`). Cells recorded before the
-    fingerprint was (2026-12-20) carry none, and only their flags and game seeds are compared."""
+    fingerprint existed (2026-12-20) carry none, and only their flags and game seeds are compared."""
     problems = []
     for row in rows:
         flags = list(cell_flags(args, row))
@@ -272,10 +281,9 @@ def train_one(
 def repeat_fraction(root: Path, episodes: list[int]) -> float:
     """How often the expert's action equals its previous one inside `episodes` (a copy-the-last-
     action predictor's accuracy, which bounds what a context of past actions gives for free)."""
-    files = sorted((root / "data").rglob("*.parquet"))
-    df = pd.concat([pd.read_parquet(f, columns=["action", "episode_index"]) for f in files])
+    df = pd.concat(frame_labels(root))
     df = df[df["episode_index"].isin(episodes)]
-    a = np.array([np.ravel(x)[0] for x in df["action"]])
+    a = df["action"].to_numpy()
     e = df["episode_index"].to_numpy()
     same_ep = e[1:] == e[:-1]
     return float(((a[1:] == a[:-1]) & same_ep).sum() / max(same_ep.sum(), 1))
