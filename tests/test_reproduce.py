@@ -386,5 +386,5 @@ def test_the_shift_off_row_is_optional_and_decided_when_it_ran(tmp_path: Path) -
     assert not any("shifts act" in line for line in claims.comparisons(summary4, without))
     results.render(results_info(cells), tmp_path, None)
     text = (tmp_path / "results.md").read_text()
-    assert f"| {results.LABELS['swinplus-noshift']} |" in text and "| - % | - | - |" in text
+    assert f"| {results.LABELS['swinplus-noshift']} |" in text and "| - | - | - |" in text
     assert "- swinplus-noshift: seed 1:" in text and "shifts act as augmentation" in text

@@ -80,9 +80,13 @@ def write_results(path: Path, plots: str, info: dict, sweep: list[str] | None = 
         f"- Policy: {_policy_line(info)}.",
         "- Not the main job's protocol: here lerobot-train holds the held-out episodes out of the "
         "training set (the main job trains on every recorded episode and measures accuracy on episodes "
-        f"recorded apart), the training seeds are {info['seeds']} (the main job's is 1000), and each "
-        f"checkpoint plays {info['episodes_per_ckpt']} games (the main job's plays 30), so the swinplus "
-        "row is not the main job's report figure.",
+        f"recorded apart), and the training seeds are {info['seeds']} (the main job's is 1000)"
+        + (
+            ""
+            if info["episodes_per_ckpt"] == 30
+            else f", and each checkpoint plays {info['episodes_per_ckpt']} games (the main job's plays 30)"
+        )
+        + ", so the swinplus row is not the main job's report figure.",
         f"- Game: {info['protocol']}; {info['episodes_per_ckpt']} episodes per checkpoint, so "
         f"{info['episodes_per_ckpt'] * len(info['seeds'])} per backbone.",
         "- Accuracy: the held-out accuracy of the head(s) `select_action` uses (`inference_head=mean`), "
@@ -107,11 +111,12 @@ def write_results(path: Path, plots: str, info: dict, sweep: list[str] | None = 
         "|---|---|---|---|---|---|---|---|",
     ]
     for b in s:
-        p = PAPER.get(b, ("-", "-", "-"))
+        p = PAPER.get(b)
+        paper = f"{p[0]} % | {p[1]} | {p[2]}" if p else "- | - | -"
         lines.append(
             f"| {LABELS[b]} | {100 * s[b]['acc_mean']:.1f} ± {100 * s[b]['acc_std']:.1f} % | "
             f"{s[b]['best']:.0f} | {s[b]['avg_mean']:.1f} ± {s[b]['avg_std']:.1f} | "
-            f"{_above_random_text(info, b)} | {p[0]} % | {p[1]} | {p[2]} |"
+            f"{_above_random_text(info, b)} | {paper} |"
         )
     for name in ("random", "expert"):
         r = ref[name]
