@@ -37,9 +37,10 @@ WORDS = {AGREES: "recipe higher", DISAGREES: "recipe lower", UNSEPARATED: "not s
 def load_side(spec: str, label: str) -> list[dict]:
     """The cells of `RUN[:ROW]`, their `backbone` relabelled `label` so that two runs' rows pair."""
     run, _, row = spec.partition(":")
-    files = sorted(Path(run).glob(f"{row or 'swinplus'}/seed*/cell.json"))
+    row = row or "swinplus"
+    files = sorted(Path(run).glob(f"{row}/seed*/cell.json"))
     if not files:
-        raise SystemExit(f"compare_cells: {spec!r} holds no {row or 'swinplus'}/seed*/cell.json")
+        raise SystemExit(f"compare_cells: {spec!r} holds no {row}/seed*/cell.json")
     return [{**json.loads(f.read_text()), "backbone": label} for f in files]
 
 
@@ -65,7 +66,8 @@ def report(cells: list[dict]) -> list[str]:
     bound = f", no difference beyond ±{DETECTABLE * se:,.0f} detectable" if called == UNSEPARATED else ""
     lines += [
         "",
-        f"- Score, recipe - control: **{d:+,.1f} ± {se:,.1f}** ({WORDS[called]}{bound}; ± one standard error over {n} training seeds, {games} games paired by game seed).",
+        f"- Score, recipe - control: **{d:+,.1f} ± {se:,.1f}** ({WORDS[called]}{bound}; ± one standard "
+        f"error over {n} training seeds, {games} games paired by game seed).",
         f"- Held-out accuracy, recipe - control: {100 * da:+.1f} ± {100 * sea:.1f} percentage points.",
     ]
     return lines

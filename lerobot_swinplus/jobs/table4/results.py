@@ -60,6 +60,8 @@ def write_results(path: Path, plots: str, info: dict, sweep: list[str] | None = 
     """results.md from a results.json's content; `sweep` is the sweep's table (`read_sweep_table`)."""
     s = info["summary"]
     ref = info["reference"]
+    n = info["episodes_per_ckpt"]
+    games = "" if n == 30 else f", and each checkpoint plays {n} games (the main job's plays 30)"
     lines = [
         "# Table 4 on our data: Swin+ against Swin, ViT and Decision Transformer",
         "",
@@ -80,13 +82,8 @@ def write_results(path: Path, plots: str, info: dict, sweep: list[str] | None = 
         f"- Policy: {_policy_line(info)}.",
         "- Not the main job's protocol: here lerobot-train holds the held-out episodes out of the "
         "training set (the main job trains on every recorded episode and measures accuracy on episodes "
-        f"recorded apart), and the training seeds are {info['seeds']} (the main job's is 1000)"
-        + (
-            ""
-            if info["episodes_per_ckpt"] == 30
-            else f", and each checkpoint plays {info['episodes_per_ckpt']} games (the main job's plays 30)"
-        )
-        + ", so the swinplus row is not the main job's report figure.",
+        f"recorded apart), and the training seeds are {info['seeds']} (the main job's is 1000){games}, so "
+        "the swinplus row is not the main job's report figure.",
         f"- Game: {info['protocol']}; {info['episodes_per_ckpt']} episodes per checkpoint, so "
         f"{info['episodes_per_ckpt'] * len(info['seeds'])} per backbone.",
         "- Accuracy: the held-out accuracy of the head(s) `select_action` uses (`inference_head=mean`), "
