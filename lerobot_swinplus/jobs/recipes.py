@@ -138,11 +138,11 @@ SCALES = {
         # scored more on four of six seeds (mean 1,959 against 1,709, paired t 1.4) and less in the job's
         # own draw (1,535 against 1,837; rows 22-26c): not established, so the default stays.
         noise=0.1,
-        # At lr 3e-4 (not re-measured at 1e-3): a DAgger round (8 episodes, 900 steps, ~6 min) measured
-        # 2,195 after the round-0 checkpoint's 2,344. On weaker training seeds the round (1,308 ->
-        # 1,946, 1,140 -> 1,383) and its 900 steps alone (-> 1,554, 1,467) both help, but the round
-        # fits 25 min only with fewer round-0 steps, and 2,000 + the round scored 1,420 (docs/quality.md
-        # rows 7-15).
+        # At lr 3e-4: a DAgger round (8 episodes, 900 steps, ~6 min) measured 2,195 after the round-0
+        # checkpoint's 2,344, and it fits 25 min only with fewer round-0 steps (2,000 + the round: 1,420;
+        # docs/quality.md rows 7-15). At lr 1e-3, a round of 16 policy episodes beside 8 expert ones
+        # (~30 % the policy's frames, 1,000 steps) scored -587 +- 353 against the same steps on expert
+        # frames alone, over four training seeds (rows 37-38c).
         dagger_rounds=0,
         dagger_episodes=8,
         dagger_steps=900,
