@@ -18,7 +18,12 @@ differs:
   training step, bf16 autocast where the CPU has bf16 hardware). The main job takes the compiled
   step on a CPU without bf16 only for runs long enough to pay for its compilation;
 - `new_b64` (not in the default `--paths`): the new path at batch 64 for a quarter of the steps (the
-  same samples): what a larger batch would buy, a recipe change that the main job has not adopted.
+  same samples): what a larger batch would buy, a recipe change that the main job has not adopted;
+- `new_ddp8` (not in the default `--paths`): the new path in two data-parallel processes
+  (`accelerate launch`, one thread each), batch 8 each: an effective batch of 16, the same steps, so
+  every step's gradient is the mean over 16 samples as on one process (the same recipe);
+- `new_ddp` (not in the default `--paths`): the same with batch 16 each for half the steps (an
+  effective batch of 32, the same samples: a recipe change).
 
 The paths run round-robin, `--rounds` times each, so drifting load hits them alike. samples/s is
 measured between the first and the last logged step (lerobot's own timestamps), which leaves out
@@ -54,9 +59,12 @@ def run_path(path: str, root: Path, steps: int, log_freq: int) -> dict:
     recipe = SCALES["default"]
     # The new path with every fast option this machine has, whatever the run's length.
     extra = fast_training_args("cpu") if path.startswith("new") else ()
-    batch = 64 if path == "new_b64" else recipe.batch_size
-    steps, log_freq = steps * recipe.batch_size // batch, max(1, log_freq * recipe.batch_size // batch)
-    env = stage_env()
+    processes = 2 if path.startswith("new_ddp") else 1
+    batch = {"new_b64": 64, "new_ddp8": recipe.batch_size // 2}.get(path, recipe.batch_size)
+    per_step = batch * processes  # samples per optimiser step
+    steps, log_freq = steps * recipe.batch_size // per_step, max(1, log_freq * recipe.batch_size // per_step)
+    # Data-parallel processes take one core each (intra-op threads scale poorly at these shapes).
+    env = stage_env(threads=1 if processes > 1 else None)
     env[ENV_SWITCH] = "0" if path in ("old", "fork") else "1"
     with tempfile.TemporaryDirectory() as tmp:
         # A fresh compiler cache per run: every compiled run pays a cold compilation, as on a new machine.
@@ -69,6 +77,7 @@ def run_path(path: str, root: Path, steps: int, log_freq: int) -> dict:
             seed=1000,
             log_freq=log_freq,
             policy_args=merge_policy_args(recipe.policy_args, extra),
+            processes=processes,
         )
         if path == "old":
             cmd = [SPAWN if arg in WORKER_CONTEXT else arg for arg in cmd]
@@ -85,7 +94,7 @@ def run_path(path: str, root: Path, steps: int, log_freq: int) -> dict:
     ]
     later = windows[1:] or windows
     return {
-        "sps": (s_b - s_a) * batch / (t_b - t_a).total_seconds(),
+        "sps": (s_b - s_a) * per_step / (t_b - t_a).total_seconds(),
         "updt_s": statistics.mean(float(w["updt_s"]) for w in later),
         "data_s": statistics.mean(float(w["data_s"]) for w in later),
         "first_window_s": (float(windows[0]["updt_s"]) + float(windows[0]["data_s"])) * log_freq,

@@ -33,6 +33,7 @@ VARIANTS: dict[str, tuple[dict | str | None, bool]] = {
     "freezing+cpp": ({"freezing": True, "cpp_wrapper": True}, False),
     "bf16": (None, True),
     "compile+bf16": ({}, True),
+    "freezing+bf16": ({"freezing": True}, True),
 }
 
 

@@ -44,3 +44,53 @@ def test_two_process_data_parallel_training(mspacman_dataset: Path, tmp_path: Pa
     assert "did not find any unused parameters" in log, log[-3000:]
     assert (out / "checkpoints" / "000003" / "pretrained_model" / "model.safetensors").is_file()
     assert "loss_h0:" in log
+
+
+def _train(dataset: Path, out: Path, cwd: Path, processes: int, batch_size: int) -> str:
+    launch = ["accelerate", "launch", "--multi_gpu", f"--num_processes={processes}", "--num_machines=1"]
+    launch += ["--mixed_precision=no", "--dynamo_backend=no", str(BIN / "lerobot-train")]
+    return run_cli(
+        [
+            *(launch if processes > 1 else ["lerobot-train"]),
+            "--policy.type=swinplus",
+            # No dropout: the two processes start from the same seed, so their masks would differ
+            # from one process's over the whole batch; everything else is a function of the batch.
+            "--policy.dropout=0.0",
+            "--dataset.repo_id=local/mspacman",
+            f"--dataset.root={dataset}",
+            "--policy.device=cpu",
+            f"--output_dir={out}",
+            "--steps=2",
+            f"--batch_size={batch_size}",
+            "--num_workers=0",
+            "--log_freq=1",
+            "--save_freq=1",
+            "--seed=7",
+        ],
+        cwd,
+        {"OMP_NUM_THREADS": "1"},
+    )
+
+
+@pytest.mark.slow
+def test_two_processes_of_half_the_batch_train_as_one_process(mspacman_dataset: Path, tmp_path: Path) -> None:
+    """The data-parallel path of `bench_train_paths` (`new_ddp8`) against one process: lerobot's
+    sampler draws one permutation in every process and accelerate deals its batches of 1 out in turn,
+    so a step of 2 processes x 1 sample sees the samples of one process's step of 2, and DDP's mean of
+    the two gradients is the gradient of the whole batch."""
+    import torch
+    from safetensors.torch import load_file
+
+    _train(mspacman_dataset, tmp_path / "one", tmp_path, processes=1, batch_size=2)
+    log = _train(mspacman_dataset, tmp_path / "two", tmp_path, processes=2, batch_size=1)
+    assert "Effective batch size: 1 x 2 = 2" in log
+
+    def weights(run: str, step: int) -> torch.Tensor:
+        path = tmp_path / run / "checkpoints" / f"{step:06d}" / "pretrained_model" / "model.safetensors"
+        return torch.cat([t.flatten() for _, t in sorted(load_file(path).items())])
+
+    # Measured against the second step's own update (norm 0.53): the same command at 2 x 2 samples,
+    # other batches, ended 1.52 away; these runs 9.7e-5 (the order in which the gradient is summed).
+    update = (weights("one", 2) - weights("one", 1)).norm()
+    apart = (weights("one", 2) - weights("two", 2)).norm()
+    assert apart < 1e-2 * update, (apart, update)

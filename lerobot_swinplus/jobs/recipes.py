@@ -131,7 +131,8 @@ SCALES = {
         episodes=32,
         epochs=1.0,
         # ~0.7 epoch of the ~56,000 frames; 10 min at ~4 steps/s. At lr 1e-3, 3,000 steps scored no
-        # more (seeds 1 / 2: 1,580 / 1,809 against 1,648 / 2,019; docs/quality.md rows 19, 19a).
+        # more (seeds 1 / 2: 1,580 / 1,809 against 1,648 / 2,019; docs/quality.md rows 19, 19a), nor
+        # did 3,300 in Table 4's protocol (+79 +- 257 over six paired seeds, rows 39-39e).
         steps=2300,
         policy_args=PLAYING_POLICY + DEFAULT_LR,
         # Noise 0.25 scored less over four training seeds (mean 1,490 against 1,747; rows 21-21c). Noise 0
