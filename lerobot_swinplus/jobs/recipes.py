@@ -89,7 +89,8 @@ PLAYING_POLICY = (
 # 1,959 / 1,648 / 2,019 at 1e-3 (seeds 3 / 4 / 5: 1,363 / 1,681 / 1,583); the job itself at 1e-3
 # scored 1,837 (and 1,461 in a run with code since reverted): mean 1,694 over eight runs against
 # 1,597 over three (docs/quality.md rows 16-18, 26, 26b). Measured at this budget only: the long
-# scale and swinplus-table4 keep 3e-4, as measured.
+# scale keeps 3e-4, as measured; swinplus-table4 takes each backbone's rate from its sweep
+# (`table4.cells.SWEPT`: 1e-3 for Swin+).
 DEFAULT_LR = ("--policy.optimizer_lr=0.001",)
 
 
