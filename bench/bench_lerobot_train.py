@@ -26,6 +26,8 @@ import time
 from datetime import datetime
 from pathlib import Path
 
+from lerobot_swinplus.jobs.commands import accelerate_launch
+
 BIN = Path(sys.executable).parent
 STEP = re.compile(r"INFO (\d{4}-\d\d-\d\d \d\d:\d\d:\d\d) .*? step:(\d+[KM]?) ")
 
@@ -55,9 +57,7 @@ def train(args: argparse.Namespace, steps: int, processes: int, log_freq: int) -
         ]
         env = {**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled"}
         if processes > 1:
-            launch = [str(BIN / "accelerate"), "launch", "--multi_gpu", f"--num_processes={processes}"]
-            launch += ["--num_machines=1", "--mixed_precision=no", "--dynamo_backend=no"]
-            cmd = launch + cmd
+            cmd = accelerate_launch(processes) + cmd
             env["OMP_NUM_THREADS"] = str(max(1, (os.cpu_count() or 2) // processes))
         t0 = time.perf_counter()
         proc = subprocess.run(cmd, capture_output=True, text=True, env=env)

@@ -8,6 +8,8 @@ from pathlib import Path
 import pytest
 from lerobot_fixtures import run_cli
 
+from lerobot_swinplus.jobs.commands import accelerate_launch
+
 BIN = Path(sys.executable).parent
 
 
@@ -16,13 +18,7 @@ def test_two_process_data_parallel_training(mspacman_dataset: Path, tmp_path: Pa
     out = tmp_path / "run"
     log = run_cli(
         [
-            "accelerate",
-            "launch",
-            "--multi_gpu",
-            "--num_processes=2",
-            "--num_machines=1",
-            "--mixed_precision=no",
-            "--dynamo_backend=no",
+            *accelerate_launch(2),
             str(BIN / "lerobot-train"),
             "--policy.type=swinplus",
             "--dataset.repo_id=local/mspacman",
@@ -47,11 +43,10 @@ def test_two_process_data_parallel_training(mspacman_dataset: Path, tmp_path: Pa
 
 
 def _train(dataset: Path, out: Path, cwd: Path, processes: int, batch_size: int) -> str:
-    launch = ["accelerate", "launch", "--multi_gpu", f"--num_processes={processes}", "--num_machines=1"]
-    launch += ["--mixed_precision=no", "--dynamo_backend=no", str(BIN / "lerobot-train")]
     return run_cli(
         [
-            *(launch if processes > 1 else ["lerobot-train"]),
+            *accelerate_launch(processes),
+            str(BIN / "lerobot-train"),
             "--policy.type=swinplus",
             # No dropout: the two processes start from the same seed, so their masks would differ
             # from one process's over the whole batch; everything else is a function of the batch.

@@ -131,6 +131,22 @@ def run(cmd: list[str], log_file: Path, threads: int | None = None) -> str:
 WORKER_CONTEXT = ("--dataloader_multiprocessing_context=fork",)
 
 
+def accelerate_launch(processes: int) -> list[str]:
+    """The `accelerate launch` prefix that runs a console script in `processes` data-parallel processes
+    (LeRobot's path; gloo on the CPU, mixed precision left to the policy's `use_amp`); none for one."""
+    if processes <= 1:
+        return []
+    return [
+        bin_path("accelerate"),
+        "launch",
+        "--multi_gpu",
+        f"--num_processes={processes}",
+        "--num_machines=1",
+        "--mixed_precision=no",
+        "--dynamo_backend=no",
+    ]
+
+
 def train_command(
     dataset: Path,
     out: Path,
@@ -152,21 +168,8 @@ def train_command(
     process), each process drawing `batch_size` samples per step."""
     policy = [f"--policy.path={init}"] if init else ["--policy.type=swinplus", *policy_args]
     split = [f"--dataset.eval_split={eval_split}"] if eval_split else []
-    launch = (
-        [
-            bin_path("accelerate"),
-            "launch",
-            "--multi_gpu",
-            f"--num_processes={processes}",
-            "--num_machines=1",
-            "--mixed_precision=no",
-            "--dynamo_backend=no",
-        ]
-        if processes > 1
-        else []
-    )
     return [
-        *launch,
+        *accelerate_launch(processes),
         bin_path("lerobot-train"),
         *policy,
         f"--dataset.repo_id={repo_id}",
