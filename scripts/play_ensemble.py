@@ -7,7 +7,8 @@ seeds play better than its members?
 Each checkpoint reads the screen through its own preprocessor and gives `action_logits` (the mean of
 its heads, as `select_action` uses them); the press is the argmax of the mean over checkpoints. The
 games are seeded `--seed + i` with the `atari` env's defaults (sticky actions 0.25, to game over),
-`--batch-size` at once as lerobot-eval plays a batch. With one checkpoint the scores are lerobot-eval's.
+`--batch-size` at once as lerobot-eval plays a batch. With one checkpoint the scores are lerobot-eval's
+(for `reverse_margin` 0, the default: the ensemble's press is a plain argmax, without hysteresis).
 """
 
 from __future__ import annotations
