@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -76,19 +78,31 @@ def make_mspacman_dataset(
     return ds
 
 
-def run_cli(args: list[str], cwd: Path, env: dict[str, str] | None = None) -> str:
+def run_cli(args: list[str], cwd: Path, env: dict[str, str] | None = None, timeout: float = 600) -> str:
     """Run one of this environment's console scripts offline (plus `env`); fail with its output
-    tail. Returns stdout + stderr."""
-    proc = subprocess.run(
+    tail. Returns stdout + stderr.
+
+    The script runs in a session of its own, and whatever is left of that session when it returns
+    or times out is killed: `accelerate launch` starts its ranks as children, and a test that fails
+    or times out must not leave a rank behind waiting for its peer.
+    """
+    proc = subprocess.Popen(
         [str(Path(sys.executable).parent / args[0]), *args[1:]],
-        capture_output=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
         text=True,
         cwd=cwd,
-        timeout=600,
         env={**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled", **(env or {})},
+        start_new_session=True,
     )
-    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-    return proc.stdout + proc.stderr
+    try:
+        stdout, stderr = proc.communicate(timeout=timeout)
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
+    assert proc.returncode == 0, stdout[-3000:] + stderr[-3000:]
+    return stdout + stderr
 
 
 def make_config(backbone: str = "swinplus", **kwargs):

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -89,3 +91,29 @@ def test_two_processes_of_half_the_batch_train_as_one_process(mspacman_dataset: 
     update = (weights("one", 2) - weights("one", 1)).norm()
     apart = (weights("one", 2) - weights("two", 2)).norm()
     assert apart < 1e-2 * update, (apart, update)
+
+
+def _alive(pid: int) -> bool:
+    """Whether `pid` runs (a zombie, killed and waiting for its reaper, does not)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def test_a_timed_out_command_leaves_no_child_behind(tmp_path: Path) -> None:
+    # A stand-in for a launcher whose rank waits forever for its peer: the child outlives the
+    # timeout, and run_cli must take it down with the launcher.
+    script = (
+        "import subprocess, sys, time\n"
+        "child = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(120)'])\n"
+        "open('child.pid', 'w').write(str(child.pid))\n"
+        "time.sleep(120)\n"
+    )
+    with pytest.raises(subprocess.TimeoutExpired):
+        run_cli(["python", "-c", script], tmp_path, timeout=5)
+    pid = int((tmp_path / "child.pid").read_text())
+    deadline = time.monotonic() + 10
+    while _alive(pid) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not _alive(pid), f"the launcher's child {pid} outlived run_cli"
