@@ -23,14 +23,15 @@ from lerobot.envs.utils import preprocess_observation
 
 from lerobot_swinplus import make_swinplus_pre_post_processors
 
-BACKBONES = ("swinplus", "swinplus+compile", "swin", "vit", "dt")
+BACKBONES = ("swinplus", "swinplus+compile", "swinplus+compile+int8", "swin", "vit", "dt")
 
 
 def parts(backbone: str):
     """The stages of one call, to time them apart: env obs -> tensors, preprocessor, policy, post.
-    `swinplus+compile` is swinplus with `compile_inference` (compiled during the warm-up calls)."""
-    policy = make_policy(backbone.removesuffix("+compile")).eval()
-    policy.config.compile_inference = backbone.endswith("+compile")
+    `+compile` adds `compile_inference` (compiled during the warm-up calls), `+int8` `int8_heads`."""
+    name, *options = backbone.split("+")
+    policy = make_policy(name, int8_heads="int8" in options).eval()
+    policy.config.compile_inference = "compile" in options
     pre, post = make_swinplus_pre_post_processors(policy.config)
     step = pre.steps[-1]
     step.background, step.mean, step.std = torch.rand(3, 210, 160), torch.zeros(3), torch.ones(3)

@@ -24,6 +24,7 @@ import argparse
 import platform
 import time
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import torch
@@ -39,13 +40,15 @@ ACTIONS = ["UP", "RIGHT", "LEFT", "DOWN"]
 H, W = 252, 234
 
 
-def policy(backbone: str) -> SwinPlusPolicy:
+def policy(backbone: str, **config: Any) -> SwinPlusPolicy:
+    """A fresh policy of `backbone` for the Ms. Pac-Man features; `config`: more SwinPlusConfig fields."""
     cfg = SwinPlusConfig(
         device="cpu",
         backbone=backbone,
         action_names=ACTIONS,
         input_features={"observation.image": PolicyFeature(FeatureType.VISUAL, (3, 210, 160))},
         output_features={"action": PolicyFeature(FeatureType.ACTION, (1,))},
+        **config,
     )
     return SwinPlusPolicy(cfg)
 

@@ -190,3 +190,42 @@ def test_window_softmax_matches_softmax_and_keeps_autograd(n: int) -> None:
     leaf = scores.clone().requires_grad_(True)
     weights = window_softmax(leaf)
     assert weights.grad_fn is not None and "Softmax" in type(weights.grad_fn).__name__
+
+
+def test_int8_heads_follow_the_fp32_weights_and_leave_the_checkpoint_alone() -> None:
+    """`int8_heads`: the state dict (the checkpoint) is the fp32 one; training mode is the fp32 network
+    exactly; eval logits are the fp32 logits within the int8 rounding, also after a training step has
+    changed the weights, and also compiled."""
+    eager, fast = _pair(int8_heads=True)
+    assert fast.state_dict().keys() == eager.state_dict().keys()
+    batch = _batch(8, eager.config)
+    frame = {"observation.image": batch["observation.image"][:, -1]}
+
+    def logits(policy: SwinPlusPolicy) -> torch.Tensor:
+        policy.eval().reset()
+        with torch.inference_mode():
+            return policy.action_logits(frame)
+
+    def close(a: torch.Tensor, b: torch.Tensor) -> None:
+        # The int8 copy's error is a fraction of a percent of the logits' range; a copy of stale
+        # weights (before the step below) is off by the whole update.
+        err = float((a - b).abs().max())
+        assert err <= 0.01 * float(b.abs().max()), (err, float(b.abs().max()))
+
+    fp32 = logits(eager)
+    int8 = logits(fast)
+    assert not torch.equal(int8, fp32)  # the int8 path ran
+    close(int8, fp32)
+    # A training step on both: the fp32 network in training mode, then the copy follows the new weights.
+    for policy in (eager, fast):
+        policy.train()
+        opt = torch.optim.SGD(policy.parameters(), lr=1.0)
+        loss, _ = policy.forward(batch)
+        loss.backward()
+        opt.step()
+    torch.testing.assert_close(fast.forward(batch)[0], eager.forward(batch)[0], rtol=0, atol=0)
+    moved = logits(eager)
+    assert float((moved - fp32).abs().max()) > 0.05 * float(fp32.abs().max())
+    close(logits(fast), moved)
+    fast.config.compile_inference = True
+    close(logits(fast), moved)

@@ -26,6 +26,7 @@ from torch import Tensor, nn
 from .action_choice import choose, combine_heads, opposite_classes
 from .backbones import make_backbone
 from .configuration_swinplus import SwinPlusConfig
+from .int8_weights import Int8Copy
 from .model_card import make_model_card
 from .patch_embedding import token_norm
 from .training_extras import WeightAverage, load_average, random_shift
@@ -51,6 +52,7 @@ class ActionHead(nn.Module):
         num_classes: int,
         dropout: float,
         norm: str = "layer",
+        int8: bool = False,
     ):
         super().__init__()
         self.norm = token_norm(norm, dim)
@@ -61,9 +63,17 @@ class ActionHead(nn.Module):
             nn.Dropout(dropout),
             nn.Linear(hidden, num_classes),
         )
+        # `int8_heads`: in eval mode the first layer reads an int8 copy of its weight.
+        self.int8 = Int8Copy(self.mlp[1]) if int8 else None
 
     def forward(self, x: Tensor) -> Tensor:
-        return self.mlp(self.norm(x).flatten(1))
+        z = self.norm(x).flatten(1)
+        if self.int8 is None or self.training:
+            return self.mlp(z)
+        if not torch.compiler.is_compiling():
+            # A compiled forward cannot rebuild the copy: the policy refreshes it before the call.
+            self.int8.refresh(self.mlp[1])
+        return self.mlp[2:](self.int8(z, self.mlp[1].bias))
 
 
 class SwinPlusModel(nn.Module):
@@ -78,7 +88,13 @@ class SwinPlusModel(nn.Module):
         self.backbone = make_backbone(config)
         self.heads = nn.ModuleList(
             ActionHead(
-                dim, grid, config.head_hidden_dim, config.num_classes, config.dropout, config.token_norm
+                dim,
+                grid,
+                config.head_hidden_dim,
+                config.num_classes,
+                config.dropout,
+                config.token_norm,
+                int8=config.int8_heads,
             )
             for dim, grid in zip(self.backbone.out_dims, self.backbone.out_grids, strict=True)
         )
@@ -328,6 +344,9 @@ class SwinPlusPolicy(PreTrainedPolicy):
         frame = batch[self.config.image_key]
         self.check_frame(frame)
         forward = self._compiled_or_eager("inference", self.model.forward)
+        if self.config.int8_heads:
+            for head in self.model.heads:
+                head.int8.refresh(head.mlp[1])
         if self.config.backbone == "dt":
             return combine_heads(forward(*self.dt_inference_inputs(frame)), self.config.inference_head)
         previous = self._frames[-1] if self._frames else self._memo_frame
