@@ -119,11 +119,9 @@ class SwinPlusConfig(PreTrainedConfig):
         compile_inference: `torch.compile` the forward of `select_action` (pays at batch 1, not at
             lerobot-eval's batch 30 on 2 cores; docs/performance.md).
         compile_mode: torch.compile's `mode` for both.
-        int8_heads: in eval mode, the heads' first layers read weight-only int8 copies of their
-            weights (one scale per output row, bf16 activations; the checkpoint keeps fp32). At
-            batch 1 these layers are memory-bound; the copy is a quarter of the bytes. Logits move
-            by the int8 rounding, so a press can differ where two logits nearly tie. Worth it on a
-            CPU with bf16 instructions (docs/performance.md, Inference).
+        int8_heads: in eval mode the heads' first layers (memory-bound at batch 1) read int8 copies
+            of their weights (the checkpoint keeps fp32); logits move by the rounding. For a CPU with
+            bf16 instructions (docs/performance.md, Inference).
     """
 
     n_obs_steps: int = 1
