@@ -216,16 +216,23 @@ def test_int8_heads_follow_the_fp32_weights_and_leave_the_checkpoint_alone() -> 
     int8 = logits(fast)
     assert not torch.equal(int8, fp32)  # the int8 path ran
     close(int8, fp32)
-    # A training step on both: the fp32 network in training mode, then the copy follows the new weights.
-    for policy in (eager, fast):
-        policy.train()
-        opt = torch.optim.SGD(policy.parameters(), lr=1.0)
-        loss, _ = policy.forward(batch)
-        loss.backward()
-        opt.step()
-    torch.testing.assert_close(fast.forward(batch)[0], eager.forward(batch)[0], rtol=0, atol=0)
-    moved = logits(eager)
+
+    def step() -> torch.Tensor:
+        """A training step on both (training mode is the fp32 network); the new fp32 eval logits."""
+        for policy in (eager, fast):
+            policy.train().zero_grad()
+            opt = torch.optim.SGD(policy.parameters(), lr=1.0)
+            loss, _ = policy.forward(batch)
+            loss.backward()
+            opt.step()
+        torch.testing.assert_close(fast.forward(batch)[0], eager.forward(batch)[0], rtol=0, atol=0)
+        return logits(eager)
+
+    moved = step()
     assert float((moved - fp32).abs().max()) > 0.05 * float(fp32.abs().max())
-    close(logits(fast), moved)
+    close(logits(fast), moved)  # eager: the head refreshes its copy
     fast.config.compile_inference = True
     close(logits(fast), moved)
+    moved_again = step()
+    assert float((moved_again - moved).abs().max()) > 0.05 * float(moved.abs().max())
+    close(logits(fast), moved_again)  # compiled: the policy refreshes the copies before the call

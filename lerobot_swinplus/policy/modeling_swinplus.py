@@ -303,7 +303,8 @@ class SwinPlusPolicy(PreTrainedPolicy):
         frame = batch[self.config.image_key]
         self.check_frame(frame)
         forward = self._compiled_or_eager("inference", self.model.forward)
-        if self.config.int8_heads:
+        if self.config.int8_heads and self.config.compile_inference:
+            # An eager head refreshes its own int8 copy; a compiled forward cannot.
             for head in self.model.heads:
                 head.int8.refresh(head.mlp[1])
         if self.config.backbone == "dt":
