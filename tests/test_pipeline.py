@@ -11,6 +11,7 @@ import sys
 import time
 from pathlib import Path
 
+import psutil
 import pytest
 
 from lerobot_swinplus.jobs.commands import parse_train_log, train_command
@@ -87,6 +88,7 @@ def test_main_job_tiny(tmp_path: Path) -> None:
     out = tmp_path / "run"
     cmd = [str(BIN / "swinplus-pipeline"), "--output", str(out), "--scale", "tiny", "--eval-episodes", "2"]
     cmd += ["--max-episode-steps", "120", "--dagger-steps", "3"]
+    cmd += ["--candidates", "2", "--select-episodes", "2"]
     env = {**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled"}
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=900)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
@@ -105,7 +107,27 @@ def test_main_job_tiny(tmp_path: Path) -> None:
     assert r1["played"]["episodes"] == 1 and r1["played"]["actors"].get("policy", 0) > 0
     summaries = [json.loads(line) for line in (out / "demos" / "agc_record.jsonl").read_text().splitlines()]
     assert [s["policy"] is not None for s in summaries] == [False, False, True]
-    round0 = out / "train" / "round0" / "checkpoints" / "last" / "pretrained_model"
+    # Round 0's two candidates: seeds 1000 and 1001, each played on selection seeds 3000-3001 through
+    # lerobot-eval; the job kept the higher mean and went on from that checkpoint.
+    cands = r0["candidates"]
+    assert [c["train_seed"] for c in cands] == [1000, 1001] and r0["select"] == {"seed": 3000, "episodes": 2}
+    played = [json.loads((out / "select" / f"c{k}" / "eval_info.json").read_text()) for k in (0, 1)]
+    for k in (0, 1):  # the env's episode logs name the seeds played
+        assert sorted(f.name for f in (out / "select" / f"episodes_c{k}").iterdir()) == [
+            "seed_3000.npz",
+            "seed_3001.npz",
+        ]
+    means = [sum(p["per_task"][0]["metrics"]["sum_rewards"]) / 2 for p in played]
+    kept = 0 if means[0] >= means[1] else 1
+    assert [c["select_mean"] for c in cands] == means
+    assert [c["kept"] for c in cands] == [k == kept for k in (0, 1)]
+    for k in (0, 1):
+        cfg = (
+            out / "train" / f"round0_c{k}" / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
+        )
+        assert json.loads(cfg.read_text())["seed"] == 1000 + k
+    assert f"| {kept} | {1000 + kept} | {means[kept]:.1f} | yes |" in (out / "report.md").read_text()
+    round0 = out / "train" / f"round0_c{kept}" / "checkpoints" / "last" / "pretrained_model"
     cfg1 = json.loads(
         (
             out / "train" / "round1" / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
@@ -156,7 +178,9 @@ STAGES = (
     "record",
     "convert heldout",
     "convert round0",
-    "train round 0",
+    "train round 0, candidate 0",
+    "train round 0, candidate 1",
+    "select",
     "dagger round 1",
     "convert round1",
     "train round 1",
@@ -168,17 +192,23 @@ STAGES = (
 
 
 @pytest.mark.slow
-def test_an_interrupted_job_resumes_after_its_last_completed_stage(tmp_path: Path) -> None:
+@pytest.mark.parametrize("candidates", [1, 2])
+def test_an_interrupted_job_resumes_after_its_last_completed_stage(tmp_path: Path, candidates: int) -> None:
     """SIGTERM during training keeps the completed stages and prints the resume command; `--resume`
     with other flags is refused; `--resume` repeats neither recording nor conversion and completes
-    the report."""
+    the report. With two candidates training side by side (in threads), both stop."""
     out = tmp_path / "run"
     flags = ["--output", str(out), "--scale", "tiny", "--dagger-rounds", "0", "--eval-episodes", "2"]
     flags += ["--max-episode-steps", "60"]
+    if candidates > 1:
+        flags += ["--candidates", str(candidates), "--select-episodes", "1"]
+    names = (
+        ["train round 0"] if candidates == 1 else [f"train round 0, candidate {k}" for k in range(candidates)]
+    )
     env = {**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled"}
     cmd = [str(BIN / "swinplus-pipeline"), *flags]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-    train_log = out / "logs" / "train_round0.log"
+    train_log = out / "logs" / ("train_round0.log" if candidates == 1 else "train_round0_c0.log")
     deadline = time.monotonic() + 600
     while not (train_log.exists() and "Training" in train_log.read_text()):
         assert proc.poll() is None, proc.communicate()
@@ -188,7 +218,14 @@ def test_an_interrupted_job_resumes_after_its_last_completed_stage(tmp_path: Pat
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, stdout[-2000:] + stderr[-2000:]
     assert f"continue with\n  swinplus-pipeline {' '.join(flags)} --resume" in stderr
-    assert "! train round 0 interrupted" in stdout
+    assert all(f"! {name} interrupted" in stdout for name in names), stdout[-2000:]
+    # No lerobot-train of the run is left behind (psutil comes with accelerate, a lerobot dependency).
+    left = [
+        q
+        for q in psutil.process_iter(["cmdline"])
+        if f"--output_dir={out}" in " ".join(q.info["cmdline"] or [])
+    ]
+    assert not left, [q.info["cmdline"] for q in left]
     state = json.loads((out / "job.json").read_text())
     assert list(state["done"]) == ["record", "convert_heldout", "convert_round0"]
     kept = [
@@ -207,7 +244,7 @@ def test_an_interrupted_job_resumes_after_its_last_completed_stage(tmp_path: Pat
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
     assert [p.stat().st_mtime_ns for p in kept] == mtimes  # recording and conversion not repeated
     assert "> record:" not in done.stdout and "> convert round0:" not in done.stdout
-    assert "> train round 0:" in done.stdout and "= report done in" in done.stdout
+    assert all(f"> {name}:" in done.stdout for name in names) and "= report done in" in done.stdout
     info = json.loads((out / "report.json").read_text())
     assert [r["round"] for r in info["rounds"]] == [0] and info["rounds"][0]["train_s"] > 0
     assert all(s["n"] == 2 for s in info["scores"].values()) and info["watch"]["filmstrips"]

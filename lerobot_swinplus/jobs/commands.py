@@ -15,6 +15,7 @@ import re
 import signal
 import subprocess
 import sys
+import threading
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -90,9 +91,15 @@ def start(cmd: list[str], log_file: Path, threads: int | None = None) -> subproc
 _LIVE: set[subprocess.Popen] = set()
 
 
+# Set once the job stops its stages: a stage that ends with an error after that was stopped, and
+# `finish` says so (stages in threads, round 0's candidates, learn of the interruption only that way).
+_STOPPING = threading.Event()
+
+
 def stop_all(timeout: float = 30.0) -> None:
     """Interrupt every running stage (SIGINT, so agc-record removes its unfinished episodes), then
     terminate what is still running after `timeout` seconds."""
+    _STOPPING.set()
     for proc in list(_LIVE):
         if proc.poll() is None:
             proc.send_signal(signal.SIGINT)
@@ -110,6 +117,8 @@ def finish(proc: subprocess.Popen, log_file: Path) -> str:
     code = proc.wait()
     _LIVE.discard(proc)
     text = log_file.read_text()
+    if code != 0 and _STOPPING.is_set():
+        raise KeyboardInterrupt
     if code != 0:
         raise SystemExit(
             f"{Path(proc.args[0]).name} failed (exit {code}); the last lines of {shown(log_file)}:\n{log_tail(text)}"

@@ -40,6 +40,12 @@ class Recipe:
     # Episodes the last checkpoint plays (seeds ONPOLICY_SEED..) while the expert labels every state it
     # reaches: the on-policy agreement of the report (0: not measured).
     onpolicy_episodes: int = 10
+    # Round-0 training runs side by side, one thread each, training seeds train_seed + k; each plays
+    # `select_episodes` selection games (seeds SELECT_SEED.., apart from every other stage's) and the
+    # job keeps the one that scores most (docs/quality.md, rows 42-42d: the better of two runs on 30
+    # such games scored +155 +- 60 over the pair's mean, over five pairs). 1: one run, no selection.
+    candidates: int = 1
+    select_episodes: int = 30
 
     @property
     def effective_batch_size(self) -> int:
@@ -54,9 +60,16 @@ class Recipe:
             "workers",
             "dagger_episodes",
             "dagger_steps",
+            "candidates",
+            "select_episodes",
         ):
             if getattr(self, name) < 1:
                 raise ValueError(f"`{name}` must be >= 1, got {getattr(self, name)}")
+        if self.candidates > 1 and self.train_processes > 1:
+            raise ValueError(
+                f"`candidates` ({self.candidates}) train side by side, one thread each: they exclude "
+                f"`train_processes` > 1, got {self.train_processes}"
+            )
         if self.onpolicy_episodes < 0:
             raise ValueError(f"`onpolicy_episodes` must be >= 0, got {self.onpolicy_episodes}")
         if self.epochs <= 0:

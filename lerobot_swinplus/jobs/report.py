@@ -203,6 +203,28 @@ def _batch_line(rec: dict[str, Any]) -> str:
     )
 
 
+def _candidate_lines(round0: dict[str, Any]) -> list[str]:
+    """Round 0's candidates and the selection games that chose among them (none for one candidate)."""
+    cands = round0.get("candidates")
+    if not cands:
+        return []
+    sel = round0["select"]
+    seeds = f"seeds {sel['seed']}..{sel['seed'] + sel['episodes'] - 1}"
+    lines = [
+        "",
+        f"Round 0 trained {len(cands)} candidates side by side (one thread each; the train minutes above "
+        f"are for all of them). Each played {sel['episodes']} selection games on {seeds} (not the "
+        "evaluation's seeds), and the job kept the one with the highest mean; every later figure is "
+        "that candidate's.",
+        "",
+        "| candidate | training seed | selection mean | kept |",
+        "|---|---|---|---|",
+    ]
+    for k, c in enumerate(cands):
+        lines.append(f"| {k} | {c['train_seed']} | {c['select_mean']:.1f} | {'yes' if c['kept'] else ''} |")
+    return lines
+
+
 def write_report(out: Path, info: dict[str, Any]) -> Path:
     """Write `out/report.md` and `out/report.json` from the job's figures; returns the .md path."""
     d, rec = info["data"], info["recipe"]
@@ -252,6 +274,7 @@ def write_report(out: Path, info: dict[str, Any]) -> Path:
                 else "- | - | expert only |"
             )
         )
+    lines += _candidate_lines(info["rounds"][0])
     lines += [
         "",
         "![training curves](curves.png)",

@@ -11,6 +11,7 @@ import argparse
 import json
 import os
 import shutil
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,6 +20,8 @@ from typing import Any
 STATE_FILE = "job.json"
 # Flags that do not change what the stages compute.
 NOT_COMPARED = ("output", "overwrite", "resume")
+# One writer of job.json at a time (`Job.complete` from threads, `Job.save`).
+_SAVING = threading.RLock()
 
 
 def write_json_atomic(path: Path, obj: Any) -> None:
@@ -81,8 +84,8 @@ class Job:
     def dataset(self, r: int) -> Path:
         return self.out / "data" / f"round{r}"
 
-    def train_dir(self, r: int) -> Path:
-        return self.out / "train" / f"round{r}"
+    def train_dir(self, r: int, candidate: int | None = None) -> Path:
+        return self.out / "train" / (f"round{r}" if candidate is None else f"round{r}_c{candidate}")
 
     def episode_logs(self, agent: str) -> Path:
         return self.out / "episodes" / agent
@@ -108,9 +111,11 @@ class Job:
         return self.done.get(key)
 
     def complete(self, key: str, result: Any) -> Any:
-        """Mark stage `key` completed with `result` and write `job.json`; returns `result`."""
-        self.done[key] = result
-        self.save()
+        """Mark stage `key` completed with `result` and write `job.json`; returns `result`. Stages
+        running side by side in threads (round 0's candidates) complete one at a time."""
+        with _SAVING:
+            self.done[key] = result
+            self.save()
         return result
 
     @staticmethod
@@ -124,6 +129,10 @@ class Job:
 
     # ---- job.json -----------------------------------------------------------------------------
     def save(self) -> None:
+        with _SAVING:
+            self._write()
+
+    def _write(self) -> None:
         state = {
             "flags": flag_values(self.args),
             "done": self.done,

@@ -13,7 +13,9 @@ when it starts and ends, with a live progress line read from its log meanwhile:
 1. record: `agc-record` plays the expert (with exploration noise) for the training episodes, and one
    more episode, apart, for the held-out accuracy;
 2. convert: `agc-to-lerobot`, frozen-board decisions dropped;
-3. train: `lerobot-train --policy.type=swinplus` (behaviour cloning, round 0);
+3. train: `lerobot-train --policy.type=swinplus` (behaviour cloning, round 0); with `--candidates N`,
+   N runs side by side (training seeds `--train-seed` + k), each played on selection games through
+   `lerobot-eval` (seeds 3000..), and the job goes on with the one that scores most;
 4. DAgger rounds (`--dagger-rounds N`): `agc-record --policy <latest checkpoint> --beta B` appends
    episodes the policy plays, labelled by the expert; the whole root is converted again and training
    continues from the latest checkpoint (`lerobot-train --policy.path`);
@@ -67,6 +69,15 @@ def build_parser() -> argparse.ArgumentParser:
         "--train-processes",
         type=int,
         help="lerobot-train processes, data-parallel through accelerate (overrides the scale)",
+    )
+    p.add_argument(
+        "--candidates",
+        type=int,
+        help="round-0 training runs side by side (training seeds --train-seed + k); the job keeps the "
+        "one that scores most on --select-episodes selection games (default: the scale's)",
+    )
+    p.add_argument(
+        "--select-episodes", type=int, help="selection games per candidate (default: the scale's, 30)"
     )
     p.add_argument("--dagger-rounds", type=int, help="DAgger rounds after round 0 (overrides the scale)")
     p.add_argument("--dagger-episodes", type=int, help="episodes recorded per DAgger round")
@@ -127,6 +138,8 @@ def recipe_from(args: argparse.Namespace) -> Recipe:
         "epochs": args.epochs,
         "steps": args.steps,
         "train_processes": args.train_processes,
+        "candidates": args.candidates,
+        "select_episodes": args.select_episodes,
         "dagger_rounds": args.dagger_rounds,
         "dagger_episodes": args.dagger_episodes,
         "dagger_steps": args.dagger_steps,
@@ -147,6 +160,8 @@ _AT_LEAST = {
     "episodes": 1,
     "steps": 1,
     "train_processes": 1,
+    "candidates": 1,
+    "select_episodes": 1,
     "dagger_rounds": 0,
     "dagger_episodes": 1,
     "dagger_steps": 1,

@@ -7,41 +7,53 @@ from __future__ import annotations
 import json
 import sys
 import time
+from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
 from pathlib import Path
 
 from lerobot.datasets import LeRobotDatasetMetadata
 
 from dataset_tools.agc_layout import existing_ids
 
-from ..commands import GAME, REPO_ID, checkpoint_of, parse_train_log, run, train_command
+from ..commands import GAME, REPO_ID, checkpoint_of, parse_train_log, run, stop_all, train_command
 from ..console import Stage, bar_progress, train_progress
 from ..recipes import fast_training_args, merge_policy_args, steps_for
 from ..run_folder import Job
 from ..validation import heldout_episodes
 from .record_stages import convert_stage, dagger_stage, record_stage, round_trajectories
+from .select_stage import select_stage
 
 # An AGC release has no separately recorded held-out episode: lerobot-train holds out this share.
 AGC_EVAL_SPLIT = 0.1
 
 
-def train_stage(job: Job, r: int, steps: int, init: Path | None, eval_split: float = 0.0) -> Path:
+def train_stage(
+    job: Job, r: int, steps: int, init: Path | None, eval_split: float = 0.0, candidate: int | None = None
+) -> Path:
     """Round r of training: a new policy (r = 0) or continued from `init`; returns its checkpoint.
-    `eval_split` holds out lerobot-train's share of episodes (for an AGC release)."""
-    if job.result(f"train_round{r}") is not None:
-        return checkpoint_of(job.train_dir(r))
-    job.clear(job.train_dir(r))
+    `eval_split` holds out lerobot-train's share of episodes (for an AGC release). With `candidate` k,
+    one of round 0's candidates (`select_stage`): its own folder and log, training seed
+    `train_seed + k`, one thread (the candidates train side by side), and its curves kept with its
+    result rather than as the job's."""
+    key = f"train_round{r}" + ("" if candidate is None else f"_c{candidate}")
+    out = job.train_dir(r, candidate)
+    if job.result(key) is not None:
+        return checkpoint_of(out)
+    job.clear(out)
     t0 = time.perf_counter()
     log_freq = max(1, steps // 25)
-    log = job.logs / f"train_round{r}.log"
+    log = job.logs / f"{key}.log"
     source = "--policy.type=swinplus" if init is None else f"--policy.path=<round {r - 1} checkpoint>"
-    with Stage(f"train round {r}", f"lerobot-train {source}, {steps} steps", log, train_progress) as stage:
+    name = f"train round {r}" + ("" if candidate is None else f", candidate {candidate}")
+    # One thread per process: two single-thread processes outrun one with two threads here.
+    threads = 1 if job.recipe.train_processes > 1 or candidate is not None else None
+    with Stage(name, f"lerobot-train {source}, {steps} steps", log, train_progress) as stage:
         text = run(
             train_command(
                 job.dataset(r),
-                job.train_dir(r),
+                out,
                 steps,
                 job.recipe.batch_size,
-                job.args.train_seed + r,
+                job.args.train_seed + r + (candidate or 0),
                 log_freq,
                 # The fast path for this machine's CPU, under the recipe's and the user's flags.
                 merge_policy_args(fast_training_args("cpu"), job.recipe.policy_args)
@@ -52,18 +64,59 @@ def train_stage(job: Job, r: int, steps: int, init: Path | None, eval_split: flo
                 processes=job.recipe.train_processes,
             ),
             log,
-            # One thread per process: two single-thread processes outrun one with two threads here.
-            threads=1 if job.recipe.train_processes > 1 else None,
+            threads=threads,
         )
         first = sum(x["steps"] for x in job.rounds if x["round"] < r)
         rows = parse_train_log(text, log_freq, first_step=first)
-        job.curves += rows
         if rows:
             stage.done(f"last loss {rows[-1]['loss']:.3f}, training accuracy {rows[-1]['acc']:.3f}")
+    if candidate is not None:
+        train_s = time.perf_counter() - t0
+        job.complete(key, {"checkpoint": str(checkpoint_of(out)), "curves": rows, "train_s": train_s})
+        return checkpoint_of(out)
+    job.curves += rows
     job.timed("train", t0)
     job.round(r)["train_s"] = time.perf_counter() - t0
-    job.complete(f"train_round{r}", str(checkpoint_of(job.train_dir(r))))
-    return checkpoint_of(job.train_dir(r))
+    job.complete(key, str(checkpoint_of(out)))
+    return checkpoint_of(out)
+
+
+def candidates_stage(job: Job, steps: int, split: float) -> Path:
+    """Round 0 with `recipe.candidates` > 1: the candidates train side by side (`train_stage` with
+    `candidate`, in threads), play the selection games (`select_stage`), and the job goes on with the
+    best one: returns its checkpoint. Round 0's row records every candidate, and the job's training
+    curves become the kept one's."""
+    n = job.recipe.candidates
+    t0 = time.perf_counter()
+    pool = ThreadPoolExecutor(n, thread_name_prefix="candidate")
+    try:
+        futures = [pool.submit(train_stage, job, 0, steps, None, split, k) for k in range(n)]
+        # Waited on in slices: a wait without a timeout would hold off SIGTERM's KeyboardInterrupt in
+        # this (the main) thread until every candidate had finished.
+        while not all(f.done() for f in futures):
+            wait(futures, timeout=0.5, return_when=FIRST_EXCEPTION)
+            if failed := next((f for f in futures if f.done() and f.exception()), None):
+                raise failed.exception()
+        ckpts = [f.result() for f in futures]
+    except BaseException:
+        stop_all()  # a candidate failed or the job was interrupted: the others' lerobot-train stop too
+        raise
+    finally:
+        pool.shutdown(wait=True)
+    row = job.round(0)
+    # Side by side, round 0 lasts as long as its slowest candidate (each one's time is in job.json, so
+    # a resumed job keeps those of the candidates trained before the interruption).
+    row["train_s"] = max(job.result(f"train_round0_c{k}")["train_s"] for k in range(n))
+    job.timed("train", t0)
+    chosen = select_stage(job, ckpts)
+    row["candidates"] = [
+        {"train_seed": job.args.train_seed + k, "select_mean": m, "kept": k == chosen["kept"]}
+        for k, m in enumerate(chosen["means"])
+    ]
+    row["select"] = {"seed": chosen["seed"], "episodes": chosen["episodes"]}
+    job.curves = list(job.result(f"train_round0_c{chosen['kept']}")["curves"])
+    job.save()
+    return Path(chosen["checkpoint"])
 
 
 def _train_time(job: Job, r: int) -> dict:
@@ -99,6 +152,8 @@ def behaviour_cloning_stage(job: Job) -> tuple[Path, dict | None, float]:
     frames = size["frames"] if not split else _train_frames(job.dataset(0), split)
     steps = job.recipe.steps or steps_for(frames, job.recipe.epochs, job.recipe.effective_batch_size)
     job.set_round({"round": 0, "frames": frames, "new_frames": frames, "steps": steps, **_train_time(job, 0)})
+    if job.recipe.candidates > 1:
+        return candidates_stage(job, steps, split), expert, split
     return train_stage(job, 0, steps, init=None, eval_split=split), expert, split
 
 
