@@ -201,16 +201,24 @@ def test_an_interrupted_job_resumes_after_its_last_completed_stage(tmp_path: Pat
     flags = ["--output", str(out), "--scale", "tiny", "--dagger-rounds", "0", "--eval-episodes", "2"]
     flags += ["--max-episode-steps", "60"]
     if candidates > 1:
-        flags += ["--candidates", str(candidates), "--select-episodes", "1"]
+        # 4 epochs (40 steps): the candidates must still be training when SIGTERM comes (10 steps took ~1 s
+        # under load).
+        flags += ["--candidates", str(candidates), "--select-episodes", "1", "--epochs", "4"]
     names = (
         ["train round 0"] if candidates == 1 else [f"train round 0, candidate {k}" for k in range(candidates)]
     )
     env = {**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled"}
     cmd = [str(BIN / "swinplus-pipeline"), *flags]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-    train_log = out / "logs" / ("train_round0.log" if candidates == 1 else "train_round0_c0.log")
+    logs = [out / "logs" / "train_round0.log"]
+    if candidates > 1:
+        logs = [out / "logs" / f"train_round0_c{k}.log" for k in range(candidates)]
+
+    def started() -> bool:
+        return all(log.exists() and "Creating dataset" in log.read_text() for log in logs)
+
     deadline = time.monotonic() + 600
-    while not (train_log.exists() and "Training" in train_log.read_text()):
+    while not started():
         assert proc.poll() is None, proc.communicate()
         assert time.monotonic() < deadline, "training never started"
         time.sleep(0.5)
