@@ -97,12 +97,14 @@ _STOPPING = threading.Event()
 
 
 def stop_all(timeout: float = 30.0) -> None:
-    """Interrupt every running stage (SIGINT, so agc-record removes its unfinished episodes), then
-    terminate what is still running after `timeout` seconds."""
+    """Stop every running stage with SIGTERM, then kill what is still running after `timeout` seconds.
+    The project's own scripts unwind on SIGTERM as on Ctrl-C (agc-record removes its unfinished
+    episodes); lerobot's end. Not SIGINT: a job started in the background of a non-interactive shell
+    (nohup, CI) inherits SIGINT ignored, and its lerobot-train then trained on to the end."""
     _STOPPING.set()
     for proc in list(_LIVE):
         if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
+            proc.send_signal(signal.SIGTERM)
     for proc in list(_LIVE):
         try:
             proc.wait(timeout)
