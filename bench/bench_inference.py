@@ -15,6 +15,8 @@ from __future__ import annotations
 import argparse
 import platform
 import time
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import torch
@@ -47,6 +49,23 @@ def pipeline(backbone: str):
             return post(select(pre(to_tensors(obs))))
 
     return call
+
+
+def round_robin(
+    calls: dict[str, Callable[[dict[str, np.ndarray]], Any]], frames: np.ndarray, n: int, warmup: int
+) -> tuple[dict[str, list[float]], dict[str, Any]]:
+    """Every call on the same frames, one call of each in turn, so load drift hits them alike: the
+    seconds of each one's `n` calls after `warmup`, and each one's last output."""
+    times: dict[str, list[float]] = {name: [] for name in calls}
+    last: dict[str, Any] = {}
+    for i in range(n + warmup):
+        obs = {"pixels": frames[i % len(frames)]}
+        for name, call in calls.items():
+            t = time.perf_counter()
+            last[name] = call(obs)
+            if i >= warmup:
+                times[name].append(time.perf_counter() - t)
+    return times, last
 
 
 def breakdown(backbone: str, frames: np.ndarray, calls: int) -> dict[str, float]:
@@ -82,15 +101,8 @@ def main() -> None:
     print("|---|---|---|---|---|")
     for threads in args.threads:
         torch.set_num_threads(threads)
-        times: dict[str, list[float]] = {b: [] for b in calls}
-        for i in range(args.calls + 50):
-            obs = {"pixels": frames[i % len(frames)]}
-            for b, call in calls.items():
-                t = time.perf_counter()
-                action = call(obs)
-                if i >= 50:
-                    times[b].append(time.perf_counter() - t)
-            assert action.shape == (1, 1)
+        times, actions = round_robin(calls, frames, args.calls, warmup=50)
+        assert all(action.shape == (1, 1) for action in actions.values())
         for b, ts in times.items():
             ms = np.asarray(ts) * 1000
             print(

@@ -22,7 +22,7 @@ import time
 
 import numpy as np
 import torch
-from bench_inference import parts
+from bench_inference import parts, round_robin
 
 # name: (torch.compile's mode or options, None for eager; bf16 autocast)
 VARIANTS: dict[str, tuple[dict | str | None, bool]] = {
@@ -84,14 +84,7 @@ def main() -> None:
         print(f"{name}: first 3 calls (the compilation) {time.perf_counter() - t0:.1f} s", flush=True)
         calls[name] = call
     reference = logits[names[0]]({"pixels": frames[0]})
-    times: dict[str, list[float]] = {n: [] for n in calls}
-    for i in range(args.calls + 20):
-        obs = {"pixels": frames[i % len(frames)]}
-        for name, call in calls.items():
-            t0 = time.perf_counter()
-            call(obs)
-            if i >= 20:
-                times[name].append(time.perf_counter() - t0)
+    times, _ = round_robin(calls, frames, args.calls, warmup=20)
     base = float(np.median(times[names[0]]))
     print(f"\n| variant | p50 ms | ratio to {names[0]} | max abs logit difference |")
     print("|---|---|---|---|")

@@ -14,12 +14,11 @@ what the rest costs around them.
 from __future__ import annotations
 
 import argparse
-import time
 from collections import defaultdict
 
 import numpy as np
 import torch
-from bench_inference import pipeline
+from bench_inference import pipeline, round_robin
 from torch.profiler import ProfilerActivity, profile
 
 VARIANTS = ("swinplus", "swinplus+int8", "swinplus+compile", "swinplus+compile+int8")
@@ -55,14 +54,7 @@ def main() -> None:
     torch.manual_seed(0)
     frames = np.random.default_rng(0).integers(0, 256, (64, 1, 210, 160, 3), dtype=np.uint8)
     calls = {v: pipeline(v) for v in VARIANTS}
-    times: dict[str, list[float]] = {v: [] for v in VARIANTS}
-    for i in range(args.calls + 50):
-        obs = {"pixels": frames[i % len(frames)]}
-        for v, call in calls.items():
-            t = time.perf_counter()
-            call(obs)
-            if i >= 50:
-                times[v].append(time.perf_counter() - t)
+    times, _ = round_robin(calls, frames, args.calls, warmup=50)
     print(f"{args.threads} thread(s), {args.calls} calls each, round-robin\n")
     print("| variant | p50 ms |")
     print("|---|---|")

@@ -115,13 +115,14 @@ def stop_all(timeout: float = 30.0) -> None:
 
 
 def finish(proc: subprocess.Popen, log_file: Path) -> str:
-    """Wait for a stage; fail with the command's name and the last lines of its log on error."""
+    """Wait for a stage; fail with the command's name and the last lines of its log on error, or raise
+    KeyboardInterrupt if it ended so because the job is stopping (`stop_all`)."""
     code = proc.wait()
     _LIVE.discard(proc)
     text = log_file.read_text()
-    if code != 0 and _STOPPING.is_set():
-        raise KeyboardInterrupt
     if code != 0:
+        if _STOPPING.is_set():
+            raise KeyboardInterrupt
         raise SystemExit(
             f"{Path(proc.args[0]).name} failed (exit {code}); the last lines of {shown(log_file)}:\n{log_tail(text)}"
         )

@@ -24,8 +24,8 @@ SELECT_SEED = 3000
 
 
 def pick(means: list[float]) -> int:
-    """The kept candidate: the highest mean selection score, the first of a tie."""
-    return max(range(len(means)), key=lambda k: (means[k], -k))
+    """The kept candidate: the highest mean selection score, the first of a tie (as `max` keeps it)."""
+    return max(range(len(means)), key=means.__getitem__)
 
 
 def select_stage(job: Job, ckpts: list[Path]) -> dict:
