@@ -227,13 +227,17 @@ def test_an_interrupted_job_resumes_after_its_last_completed_stage(tmp_path: Pat
     assert proc.returncode == 130, stdout[-2000:] + stderr[-2000:]
     assert f"continue with\n  swinplus-pipeline {' '.join(flags)} --resume" in stderr
     assert all(f"! {name} interrupted" in stdout for name in names), stdout[-2000:]
+
     # No lerobot-train of the run is left behind (psutil comes with accelerate, a lerobot dependency).
-    left = [
-        q
-        for q in psutil.process_iter(["cmdline"])
-        if f"--output_dir={out}" in " ".join(q.info["cmdline"] or [])
-    ]
-    assert not left, [q.info["cmdline"] for q in left]
+    def left() -> list[psutil.Process]:
+        procs = psutil.process_iter(["cmdline"])
+        return [q for q in procs if f"--output_dir={out}" in " ".join(q.info["cmdline"] or [])]
+
+    # A killed lerobot-train's forked loader worker ends on its own a moment later (its watchdog).
+    deadline = time.monotonic() + 20
+    while left() and time.monotonic() < deadline:
+        time.sleep(0.5)
+    assert not left(), [q.info["cmdline"] for q in left()]
     state = json.loads((out / "job.json").read_text())
     assert list(state["done"]) == ["record", "convert_heldout", "convert_round0"]
     kept = [
