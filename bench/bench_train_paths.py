@@ -23,7 +23,10 @@ differs:
   (`accelerate launch`, one thread each), batch 8 each: an effective batch of 16, the same steps, so
   every step's gradient is the mean over 16 samples as on one process (the same recipe);
 - `new_ddp` (not in the default `--paths`): the same with batch 16 each for half the steps (an
-  effective batch of 32, the same samples: a recipe change).
+  effective batch of 32, the same samples: a recipe change);
+- `reads_pair`, `new_pair` (not in the default `--paths`): two independent runs of the `reads` or `new`
+  path side by side, one thread each, training seeds 1000 and 1001, as `swinplus-pipeline --candidates
+  2` trains its candidates; samples/s is the two runs' sum, `updt_s` and `data_s` their mean.
 
 The paths run round-robin, `--rounds` times each, so drifting load hits them alike. samples/s is
 measured between the first and the last logged step (lerobot's own timestamps), which leaves out
@@ -55,38 +58,47 @@ SPAWN = "--dataloader_multiprocessing_context=spawn"
 _FIGURE = re.compile(r"(updt_s|data_s):([0-9.]+)")
 
 
-def run_path(path: str, root: Path, steps: int, log_freq: int) -> dict:
+def start_path(path: str, root: Path, steps: int, log_freq: int, seed: int, tmp: Path) -> dict:
+    """Start one lerobot-train run of `path` in the background; `collect` reads its figures."""
     recipe = SCALES["default"]
+    base = path.removesuffix("_pair")
     # The new path with every fast option this machine has, whatever the run's length.
-    extra = fast_training_args("cpu") if path.startswith("new") else ()
-    processes = 2 if path.startswith("new_ddp") else 1
-    batch = {"new_b64": 64, "new_ddp8": recipe.batch_size // 2}.get(path, recipe.batch_size)
+    extra = fast_training_args("cpu") if base.startswith("new") else ()
+    processes = 2 if base.startswith("new_ddp") else 1
+    batch = {"new_b64": 64, "new_ddp8": recipe.batch_size // 2}.get(base, recipe.batch_size)
     per_step = batch * processes  # samples per optimiser step
     steps, log_freq = steps * recipe.batch_size // per_step, max(1, log_freq * recipe.batch_size // per_step)
-    # Data-parallel processes take one core each (intra-op threads scale poorly at these shapes).
-    env = stage_env(threads=1 if processes > 1 else None)
-    env[ENV_SWITCH] = "0" if path in ("old", "fork") else "1"
-    with tempfile.TemporaryDirectory() as tmp:
-        # A fresh compiler cache per run: every compiled run pays a cold compilation, as on a new machine.
-        env["TORCHINDUCTOR_CACHE_DIR"] = str(Path(tmp) / "inductor")
-        cmd = train_command(
-            root,
-            Path(tmp) / "run",
-            steps,
-            batch,
-            seed=1000,
-            log_freq=log_freq,
-            policy_args=merge_policy_args(recipe.policy_args, extra),
-            processes=processes,
-        )
-        if path == "old":
-            cmd = [SPAWN if arg in WORKER_CONTEXT else arg for arg in cmd]
-        t0 = time.perf_counter()
-        proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
-        wall = time.perf_counter() - t0
-    log = proc.stdout + proc.stderr
-    if proc.returncode:
-        raise SystemExit(f"{path}: lerobot-train failed\n{log[-3000:]}")
+    # Data-parallel processes, and runs side by side, take one core each (intra-op threads scale poorly
+    # at these shapes).
+    env = stage_env(threads=1 if processes > 1 or path.endswith("_pair") else None)
+    env[ENV_SWITCH] = "0" if base in ("old", "fork") else "1"
+    # A fresh compiler cache per run: every compiled run pays a cold compilation, as on a new machine.
+    env["TORCHINDUCTOR_CACHE_DIR"] = str(tmp / "inductor")
+    cmd = train_command(
+        root,
+        tmp / "run",
+        steps,
+        batch,
+        seed=seed,
+        log_freq=log_freq,
+        policy_args=merge_policy_args(recipe.policy_args, extra),
+        processes=processes,
+    )
+    if base == "old":
+        cmd = [SPAWN if arg in WORKER_CONTEXT else arg for arg in cmd]
+    log = tmp / "log.txt"
+    with open(log, "w") as f:
+        proc = subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT, text=True, env=env)
+    return {"path": path, "proc": proc, "log": log, "per_step": per_step, "log_freq": log_freq}
+
+
+def collect(run: dict) -> dict:
+    """Wait for a run of `start_path`; its samples/s between the first and last logged step, and
+    lerobot's mean `updt_s` / `data_s` over the logged windows after the first."""
+    run["proc"].wait()
+    log = run["log"].read_text()
+    if run["proc"].returncode:
+        raise SystemExit(f"{run['path']}: lerobot-train failed\n{log[-3000:]}")
     marks = parse_steps(log)
     (t_a, s_a), (t_b, s_b) = marks[0], marks[-1]
     windows = [
@@ -94,10 +106,27 @@ def run_path(path: str, root: Path, steps: int, log_freq: int) -> dict:
     ]
     later = windows[1:] or windows
     return {
-        "sps": (s_b - s_a) * per_step / (t_b - t_a).total_seconds(),
+        "sps": (s_b - s_a) * run["per_step"] / (t_b - t_a).total_seconds(),
         "updt_s": statistics.mean(float(w["updt_s"]) for w in later),
         "data_s": statistics.mean(float(w["data_s"]) for w in later),
-        "first_window_s": (float(windows[0]["updt_s"]) + float(windows[0]["data_s"])) * log_freq,
+        "first_window_s": (float(windows[0]["updt_s"]) + float(windows[0]["data_s"])) * run["log_freq"],
+    }
+
+
+def run_path(path: str, root: Path, steps: int, log_freq: int) -> dict:
+    """One run of `path` (two side by side for a `_pair` path), its figures and wall time."""
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        seeds = (1000, 1001) if path.endswith("_pair") else (1000,)
+        dirs = [Path(tmp) / str(seed) for seed in seeds]
+        for d in dirs:
+            d.mkdir()
+        started = [start_path(path, root, steps, log_freq, s, d) for s, d in zip(seeds, dirs, strict=True)]
+        runs = [collect(r) for r in started]
+        wall = time.perf_counter() - t0
+    return {
+        "sps": sum(r["sps"] for r in runs),
+        **{k: statistics.mean(r[k] for r in runs) for k in ("updt_s", "data_s", "first_window_s")},
         "wall": wall,
     }
 

@@ -48,11 +48,14 @@ def test_table3_defaults() -> None:
     assert cfg.normalization_mapping["ACTION"].value == "IDENTITY"
 
 
-def test_cosine_schedule_spans_the_run_whatever_its_steps() -> None:
-    """Table 3 keeps a constant rate; "cosine" warms up over 2 % of `--steps` and decays to lr / 100 at
-    the last step, for a 100-step run and a 3,000-step run alike (lerobot builds it with the run's steps)."""
+@pytest.mark.parametrize("warmup", [None, 0.1])
+def test_cosine_schedule_spans_the_run_whatever_its_steps(warmup: float | None) -> None:
+    """Table 3 keeps a constant rate; "cosine" warms up over `scheduler_warmup` of `--steps` (2 % by
+    default) and decays to lr / 100 at the last step, for a 100-step run and a 3,000-step run alike
+    (lerobot builds it with the run's steps)."""
     assert make_config().get_scheduler_preset() is None
-    preset = make_config(scheduler="cosine").get_scheduler_preset()
+    extra = {} if warmup is None else {"scheduler_warmup": warmup}
+    preset = make_config(scheduler="cosine", **extra).get_scheduler_preset()
     for steps in (100, 3000):
         opt = torch.optim.AdamW([torch.nn.Parameter(torch.zeros(1))], lr=3e-4)
         sched = preset.build(opt, steps)
@@ -61,10 +64,18 @@ def test_cosine_schedule_spans_the_run_whatever_its_steps() -> None:
             lrs.append(opt.param_groups[0]["lr"])
             opt.step()
             sched.step()
-        warmup = int(0.02 * steps)
-        assert max(lrs) > 0.99 * 3e-4 and lrs.index(max(lrs)) == warmup
+        top = int((warmup or 0.02) * steps)
+        # Rising over the warm-up, then the cosine (of the step counted from 0) takes over near the peak.
+        assert all(a < b for a, b in zip(lrs[: top - 1], lrs[1:top], strict=True))
+        assert lrs.index(max(lrs)) in (top - 1, top) and lrs[top] > 0.95 * 3e-4
         assert lrs[steps] == pytest.approx(3e-6)
-        assert all(a >= b for a, b in zip(lrs[warmup:], lrs[warmup + 1 :], strict=False))
+        assert all(a >= b for a, b in zip(lrs[top:], lrs[top + 1 :], strict=False))
+
+
+def test_scheduler_warmup_outside_0_1_is_refused() -> None:
+    for bad in (-0.1, 1.0):
+        with pytest.raises(ValueError, match="scheduler_warmup"):
+            make_config(scheduler="cosine", scheduler_warmup=bad)
 
 
 def test_fused_adamw_preset_makes_the_default_update() -> None:

@@ -16,8 +16,9 @@ from .patch_embedding import TOKEN_NORMS
 HEAD_CHOICES = ("mean", "first", "last", "0", "1", "2", "3", "4", "5")
 # Backbones behind the same Preprocessor and Action model (Table 4 of the paper).
 BACKBONES = ("swinplus", "swin", "vit", "dt")
-# "constant": Table 3's fixed learning rate. "cosine": a short linear warm-up, then cosine decay to
-# `optimizer_lr / 100` over exactly the run's `--steps`, whatever they are (see get_scheduler_preset).
+# "constant": Table 3's fixed learning rate. "cosine": a linear warm-up over `scheduler_warmup` of the
+# run's steps (2 %), then cosine decay to `optimizer_lr / 100` at exactly the run's last step, whatever
+# its `--steps` (see get_scheduler_preset).
 SCHEDULERS = ("constant", "cosine")
 # How `select_action` turns the chosen head's logits into a press: the most likely class, or a draw
 # from their softmax (torch's generator, which lerobot-eval seeds with --seed).
@@ -193,6 +194,7 @@ class SwinPlusConfig(PreTrainedConfig):
     optimizer_grad_clip_norm: float = 10.0
     optimizer_fused: bool = True  # torch's fused AdamW kernel (same update, faster); False: its default
     scheduler: str = "constant"
+    scheduler_warmup: float = 0.02  # "cosine": the share of the run's steps that warm the rate up
 
     # The hub is unreachable by default and training must not fail for want of a repo_id.
     push_to_hub: bool = False
@@ -266,6 +268,8 @@ class SwinPlusConfig(PreTrainedConfig):
                 )
         if not 0.0 <= self.dropout < 1.0:
             raise ValueError(f"`dropout` must be in [0, 1), got {self.dropout}")
+        if not 0.0 <= self.scheduler_warmup < 1.0:
+            raise ValueError(f"`scheduler_warmup` must be in [0, 1), got {self.scheduler_warmup}")
         for name, choices in (
             ("token_norm", TOKEN_NORMS),
             ("inference_head", HEAD_CHOICES),
@@ -371,7 +375,7 @@ class SwinPlusConfig(PreTrainedConfig):
     def get_scheduler_preset(self) -> CosineDecayWithWarmupSchedulerConfig | None:
         if self.scheduler == "constant":
             return None
-        return cosine_schedule(self.optimizer_lr)
+        return cosine_schedule(self.optimizer_lr, self.scheduler_warmup)
 
     # The `dt` backbone reads a context of past frames and actions, and the rewards from the
     # context's first step to `dt_return_horizon` steps after the current one (for the returns-to-go).

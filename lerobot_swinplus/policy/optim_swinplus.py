@@ -8,9 +8,8 @@ from lerobot.optim import AdamWConfig, OptimizerConfig
 from lerobot.optim.schedulers import CosineDecayWithWarmupSchedulerConfig
 
 # lerobot's cosine schedule shrinks warm-up and decay together when a run is shorter than its decay
-# steps: a decay far longer than any run makes both proportional to the run (2 % warm-up).
+# steps: a decay far longer than any run makes both proportional to the run.
 _COSINE_DECAY_STEPS = 1_000_000
-_COSINE_WARMUP_STEPS = 20_000
 
 
 @OptimizerConfig.register_subclass("swinplus_adamw")
@@ -26,10 +25,11 @@ class FusedAdamWConfig(AdamWConfig):
     fused: bool = True
 
 
-def cosine_schedule(lr: float) -> CosineDecayWithWarmupSchedulerConfig:
-    """A linear warm-up over the first 2 % of the run's steps, then cosine decay to `lr / 100`."""
+def cosine_schedule(lr: float, warmup: float = 0.02) -> CosineDecayWithWarmupSchedulerConfig:
+    """A linear warm-up over the first `warmup` share of the run's steps, then cosine decay to
+    `lr / 100` at the run's last step."""
     return CosineDecayWithWarmupSchedulerConfig(
-        num_warmup_steps=_COSINE_WARMUP_STEPS,
+        num_warmup_steps=round(warmup * _COSINE_DECAY_STEPS),
         num_decay_steps=_COSINE_DECAY_STEPS,
         peak_lr=lr,
         decay_lr=lr / 100,

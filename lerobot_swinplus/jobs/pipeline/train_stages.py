@@ -56,8 +56,8 @@ def train_stage(
                 job.args.train_seed + r + (candidate or 0),
                 log_freq,
                 # The fast path for this machine's CPU, under the recipe's and the user's flags; not for
-                # candidates: on one thread each, bf16 + compile took 1.29 s a step on an AVX-512 BF16
-                # CPU, against ~0.38 s in fp32 (docs/performance.md).
+                # candidates: two runs compiling side by side wait ~190 s for the compiler, which takes
+                # back what their faster steps save over 2,300 steps (docs/performance.md).
                 merge_policy_args(fast_training_args("cpu"), job.recipe.policy_args)
                 if job.recipe.fast_training and candidate is None
                 else job.recipe.policy_args,
