@@ -17,8 +17,7 @@ HEAD_CHOICES = ("mean", "first", "last", "0", "1", "2", "3", "4", "5")
 # Backbones behind the same Preprocessor and Action model (Table 4 of the paper).
 BACKBONES = ("swinplus", "swin", "vit", "dt")
 # "constant": Table 3's fixed learning rate. "cosine": a linear warm-up over `scheduler_warmup` of the
-# run's steps (2 %), then cosine decay to `optimizer_lr / 100` at exactly the run's last step, whatever
-# its `--steps` (see get_scheduler_preset).
+# run's steps, then cosine decay to `optimizer_lr / 100` at its last step (see get_scheduler_preset).
 SCHEDULERS = ("constant", "cosine")
 # How `select_action` turns the chosen head's logits into a press: the most likely class, or a draw
 # from their softmax (torch's generator, which lerobot-eval seeds with --seed).
@@ -248,8 +247,6 @@ class SwinPlusConfig(PreTrainedConfig):
             )
         if self.augment_shift and self.backbone == "dt":
             raise ValueError(f"`augment_shift`={self.augment_shift} is for the image backbones, not `dt`")
-        if not 0.0 <= self.ema_decay < 1.0:
-            raise ValueError(f"`ema_decay` must be in [0, 1), got {self.ema_decay}")
         if self.reverse_margin < 0:
             raise ValueError(f"`reverse_margin` must be >= 0, got {self.reverse_margin}")
         if self.reverse_margin and self.action_selection != "argmax":
@@ -266,10 +263,9 @@ class SwinPlusConfig(PreTrainedConfig):
                     f"`embed_dims[{stage}]` must be 4 x embed_dims[{stage - 1}] (patch merging), got "
                     f"{self.embed_dims!r}"
                 )
-        if not 0.0 <= self.dropout < 1.0:
-            raise ValueError(f"`dropout` must be in [0, 1), got {self.dropout}")
-        if not 0.0 <= self.scheduler_warmup < 1.0:
-            raise ValueError(f"`scheduler_warmup` must be in [0, 1), got {self.scheduler_warmup}")
+        for name in ("dropout", "ema_decay", "scheduler_warmup"):
+            if not 0.0 <= getattr(self, name) < 1.0:
+                raise ValueError(f"`{name}` must be in [0, 1), got {getattr(self, name)}")
         for name, choices in (
             ("token_norm", TOKEN_NORMS),
             ("inference_head", HEAD_CHOICES),
