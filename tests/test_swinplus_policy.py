@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import pytest
@@ -65,9 +66,11 @@ def test_cosine_schedule_spans_the_run_whatever_its_steps(warmup: float | None) 
             opt.step()
             sched.step()
         top = int((warmup or 0.02) * steps)
-        # Rising over the warm-up, then the cosine (of the step counted from 0) takes over near the peak.
+        # Rising over the warm-up, then lerobot's cosine of the step counted from 0 (to lr / 100).
         assert all(a < b for a, b in zip(lrs[: top - 1], lrs[1:top], strict=True))
-        assert lrs.index(max(lrs)) in (top - 1, top) and lrs[top] > 0.95 * 3e-4
+        assert lrs[top] == pytest.approx(3e-4 * (0.01 + 0.99 * 0.5 * (1 + math.cos(math.pi * top / steps))))
+        if warmup is None:  # a short warm-up ends at the peak
+            assert max(lrs) > 0.99 * 3e-4 and lrs.index(max(lrs)) == top
         assert lrs[steps] == pytest.approx(3e-6)
         assert all(a >= b for a, b in zip(lrs[top:], lrs[top + 1 :], strict=False))
 
