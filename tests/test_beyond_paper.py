@@ -1,5 +1,5 @@
-"""The additions beyond the paper: the empty-board background, training augmentation, the weight
-average, play hysteresis."""
+"""The additions beyond the paper: the empty-board background, the Patch Encoder's extra layers,
+training augmentation, the weight average, play hysteresis."""
 
 from __future__ import annotations
 
@@ -32,11 +32,43 @@ from lerobot_swinplus.policy.training_extras import EMA_FILE, WeightAverage, ran
         ({"reverse_margin": -0.5}, "reverse_margin"),
         ({"reverse_margin": 1.0, "action_selection": "sample"}, "reverse_margin"),
         ({"background": "mean"}, "background"),
+        ({"patch_stem": -1}, "patch_stem"),
+        ({"patch_hidden": -8}, "patch_hidden"),
+        ({"patch_hidden": 64, "backbone": "vit"}, "patch_hidden"),
     ],
 )
 def test_invalid_values_name_the_field(kwargs: dict, field: str) -> None:
     with pytest.raises(ValueError, match=field):
         make_config(**kwargs)
+
+
+SMALL = dict(input_size=(72, 78), patch_size=(8, 6), embed_dims=(8, 32), n_obs_steps=2, token_norm="none")
+
+
+def test_patch_encoder_layers_take_the_frames_unstacked_and_round_trip(tmp_path: Path) -> None:
+    """With a stem and a hidden patch layer, the frames unstacked (as in play) give every block the
+    output of their channel stack (as in training); the layers are saved and reloaded exactly; the
+    default encoder is the paper's single convolution, with no parameter of theirs."""
+    torch.manual_seed(0)
+    plain = SwinPlusPolicy(make_config(**SMALL)).model.backbone.patch_encoder
+    assert plain.stem is None and plain.out is None
+    policy = SwinPlusPolicy(make_config(**SMALL, patch_stem=4, patch_hidden=16)).eval()
+    encoder = policy.model.backbone.patch_encoder
+    assert (
+        encoder.stem.out_channels == 4 and encoder.proj.out_channels == 16 and encoder.out.out_channels == 8
+    )
+    frames = tuple(torch.randn(2, 3, *SMALL["input_size"]) for _ in range(2))
+    with torch.no_grad():
+        unstacked, stacked = policy.model.backbone(frames), policy.model.backbone(torch.cat(frames, 1))
+    for got, want in zip(unstacked, stacked, strict=True):
+        torch.testing.assert_close(got, want, rtol=1e-5, atol=1e-5)
+    policy.save_pretrained(tmp_path)
+    reloaded = SwinPlusPolicy.from_pretrained(tmp_path)
+    assert (reloaded.config.patch_stem, reloaded.config.patch_hidden) == (4, 16)
+    state = reloaded.state_dict()
+    assert state.keys() == policy.state_dict().keys()
+    for name, p in policy.state_dict().items():
+        assert torch.equal(p, state[name]), name
 
 
 FLOOR, WALL, SPRITE = (0.0, 0.11, 0.53), (0.89, 0.44, 0.44), (0.82, 0.64, 0.29)  # ALE's colours

@@ -274,14 +274,20 @@ class SwinPlusBackbone(nn.Module):
         block_order: str = "swinplus",
         patch_embedding: str = "conv",
         norm: str = "layer",
+        patch_stem: int = 0,
+        patch_hidden: int = 0,
     ):
         super().__init__()
         if block_order not in ("swinplus", "swin"):
             raise ValueError(f"`block_order` must be 'swinplus' or 'swin', got {block_order!r}")
         if patch_embedding not in ("conv", "linear"):
             raise ValueError(f"`patch_embedding` must be 'conv' or 'linear', got {patch_embedding!r}")
-        embed = PatchEncoder if patch_embedding == "conv" else LinearPatchEmbedding
-        self.patch_encoder = embed(in_channels, embed_dims[0], patch_size, norm)
+        if patch_embedding == "conv":
+            self.patch_encoder = PatchEncoder(
+                in_channels, embed_dims[0], patch_size, norm, patch_stem, patch_hidden
+            )
+        else:
+            self.patch_encoder = LinearPatchEmbedding(in_channels, embed_dims[0], patch_size, norm)
         grid = (input_size[0] // patch_size[0], input_size[1] // patch_size[1])
         self.grids: list[tuple[int, int]] = []
         self.merges = nn.ModuleList()

@@ -26,7 +26,13 @@ def make_backbone(config: SwinPlusConfig) -> nn.Module:
         norm=config.token_norm,
     )
     if config.backbone == "swinplus":
-        return SwinPlusBackbone(**common, **swin, shift=config.effective_shift)
+        return SwinPlusBackbone(
+            **common,
+            **swin,
+            shift=config.effective_shift,
+            patch_stem=config.patch_stem,
+            patch_hidden=config.patch_hidden,
+        )
     if config.backbone == "swin":
         # Standard Swin: shift floor(W/2), no padding mask (the padded grid is attended as real
         # tokens), linear patch embedding, W-MSA / SW-MSA with reverse.

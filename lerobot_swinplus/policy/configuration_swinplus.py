@@ -78,10 +78,8 @@ class SwinPlusConfig(PreTrainedConfig):
             augmented features (Eq. 6).
         inference_head: which head(s) `select_action` reads: "mean" (mean of the six heads' logits),
             "first"/"last" block, or an index 0..5 (stage-major order). See docs/validation.md.
-        background: `median` (the paper's Background Configurator: it keeps the pellets that stay
-            uneaten in most frames, so some corridors' pellets are invisible and others not) or
-            `empty` (the board with every pellet eaten: each remaining pellet shows). See
-            `processor_swinplus.compute_background`.
+        background: `median` (the paper's Background Configurator, which keeps the pellets uneaten in
+            most frames) or `empty` (every pellet eaten). See `processor_swinplus.compute_background`.
         background_frames: frames sampled from the dataset to build the background image.
         vit_dim, vit_heads: token width and attention heads of the `vit` backbone (its depth is
             `sum(depths)`, so it has as many blocks and heads as Swin+).
@@ -91,18 +89,15 @@ class SwinPlusConfig(PreTrainedConfig):
             `dt_return_horizon` rewards (a horizon-truncated return, see docs/backbones.md).
         dt_return_scale: returns-to-go are divided by this before they are embedded.
         dt_action_dropout: probability that a past action of the `dt` context is withheld in training
-            (shown as the action pad token), against the copycat problem: a context of the expert's
-            actions lets the model copy the last one. 1.0 withholds every action, in training and in
-            play (no action tokens in effect); below 1 play shows the policy's own actions.
-        n_obs_steps: frames the image backbones see, the current one and the `n_obs_steps - 1`
-            before it, stacked along the channels (1 = the paper's single frame). In training they
-            come from lerobot's delta indices, in the game from a queue kept by `select_action`
-            (cleared by `reset`), as lerobot's diffusion policy does. Motion (which way the player
-            and the ghosts go) is invisible in one frame; the `dt` backbone has its own `dt_context`.
-        action_lead: train each frame on the expert's press this many decisions later (lerobot's
-            action delta index; 0 = the press made on that frame). A turn pressed early is held
-            against the wall and taken at the first opening, while a turn pressed late misses the
-            junction; yet K = 1 scored less (docs/quality.md rows 20, 20a). The game is unchanged.
+            (the pad token) against copying the expert's last one; 1.0 withholds them in play too.
+        n_obs_steps: frames the image backbones see (the current one last), stacked along the channels
+            (1 = the paper's): in training from lerobot's delta indices, in play from a queue that
+            `select_action` keeps (cleared by `reset`). One frame shows no motion; `dt` has `dt_context`.
+        action_lead: train each frame on the expert's press this many decisions later (lerobot's action
+            delta index; 0 = that frame's press); K = 1 scored less (docs/quality.md rows 20, 20a).
+        patch_stem, patch_hidden: nonlinear layers in the `swinplus` Patch Encoder (0 = none, the paper's):
+            a 3x3 convolution + GELU `patch_stem` wide before the patch convolution; a patch convolution
+            `patch_hidden` wide + GELU + 1x1 to `embed_dims[0]` (`patch_embedding.PatchEncoder`).
         augment_shift: image augmentation in training: each sample's frames translated together by a
             random integer offset of up to this many pixels on each axis (0 = none, the paper's);
             never in play. Not for `dt`. See `training_extras.random_shift`.
@@ -171,7 +166,9 @@ class SwinPlusConfig(PreTrainedConfig):
     dt_return_scale: float = 100.0
     dt_action_dropout: float = 0.0
 
-    # Beyond the paper (docs/quality.md): training augmentation, weight averaging, play hysteresis.
+    # Beyond the paper (docs/quality.md): Patch Encoder layers, augmentation, weight average, hysteresis.
+    patch_stem: int = 0
+    patch_hidden: int = 0
     augment_shift: int = 0
     ema_decay: float = 0.0
     play_ema: bool = False
@@ -263,6 +260,11 @@ class SwinPlusConfig(PreTrainedConfig):
                     f"`embed_dims[{stage}]` must be 4 x embed_dims[{stage - 1}] (patch merging), got "
                     f"{self.embed_dims!r}"
                 )
+        for name in ("patch_stem", "patch_hidden", "action_lead"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"`{name}` must be >= 0, got {getattr(self, name)}")
+        if (self.patch_stem or self.patch_hidden) and self.backbone != "swinplus":
+            raise ValueError(f"`patch_stem`, `patch_hidden` need backbone `swinplus`, got {self.backbone!r}")
         for name in ("dropout", "ema_decay", "scheduler_warmup"):
             if not 0.0 <= getattr(self, name) < 1.0:
                 raise ValueError(f"`{name}` must be in [0, 1), got {getattr(self, name)}")
@@ -280,8 +282,6 @@ class SwinPlusConfig(PreTrainedConfig):
             raise ValueError(
                 f"`inference_head`={self.inference_head} but the model has {self.num_block_outputs} heads"
             )
-        if self.action_lead < 0:
-            raise ValueError(f"`action_lead` must be >= 0, got {self.action_lead}")
         if self.backbone == "dt" and self.action_lead:
             raise ValueError(
                 f"`action_lead`={self.action_lead} with backbone `dt`: its context holds the past actions"
