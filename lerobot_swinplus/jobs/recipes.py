@@ -148,6 +148,8 @@ SCALES = {
         # more (seeds 1 / 2: 1,580 / 1,809 against 1,648 / 2,019; docs/quality.md rows 19, 19a), nor
         # did 3,300 in Table 4's protocol (+79 +- 257 over six paired seeds, rows 39-39e).
         steps=2300,
+        # A hidden patch layer (`--policy.patch_hidden=128`) lifted held-out accuracy by 2.9 +- 0.5 points
+        # and the score by +103 +- 175 over eight paired seeds (rows 47-47g): not separated, not adopted.
         policy_args=PLAYING_POLICY + DEFAULT_LR,
         # Noise 0.25 scored less over four training seeds (mean 1,490 against 1,747; rows 21-21c). Noise 0
         # scored more on four of six seeds (mean 1,959 against 1,709, paired t 1.4) and less in the job's
