@@ -105,6 +105,11 @@ def run_cli(args: list[str], cwd: Path, env: dict[str, str] | None = None, timeo
     return stdout + stderr
 
 
+# A small two-frame Swin+ (same blocks, shifts, masks and heads; fewer pixels and channels): model tests
+# and compilation stay short.
+SMALL = dict(input_size=(72, 78), patch_size=(8, 6), embed_dims=(8, 32), n_obs_steps=2, token_norm="none")
+
+
 def make_config(backbone: str = "swinplus", **kwargs):
     """A `SwinPlusConfig` with the features a Ms. Pac-Man dataset gives (no dataset needed)."""
     from lerobot.configs import FeatureType, PolicyFeature

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 import torch
 from lerobot.datasets import LeRobotDatasetMetadata
-from lerobot_fixtures import make_config, run_cli
+from lerobot_fixtures import SMALL, make_config, run_cli
 from safetensors.torch import load_file
 
 from lerobot_swinplus import SwinPlusPolicy
@@ -42,13 +42,10 @@ def test_invalid_values_name_the_field(kwargs: dict, field: str) -> None:
         make_config(**kwargs)
 
 
-SMALL = dict(input_size=(72, 78), patch_size=(8, 6), embed_dims=(8, 32), n_obs_steps=2, token_norm="none")
-
-
-def test_patch_encoder_layers_take_the_frames_unstacked_and_round_trip(tmp_path: Path) -> None:
-    """With a stem and a hidden patch layer, the frames unstacked (as in play) give every block the
-    output of their channel stack (as in training); the layers are saved and reloaded exactly; the
-    default encoder is the paper's single convolution, with no parameter of theirs."""
+def test_patch_encoder_layers_round_trip(tmp_path: Path) -> None:
+    """The default encoder is the paper's single convolution, with no parameter of the extra layers;
+    with them, they have the asked widths and are saved and reloaded exactly (that the frames still go
+    in unstacked: tests/test_fast_paths.py)."""
     torch.manual_seed(0)
     plain = SwinPlusPolicy(make_config(**SMALL)).model.backbone.patch_encoder
     assert plain.stem is None and plain.out is None
@@ -57,11 +54,6 @@ def test_patch_encoder_layers_take_the_frames_unstacked_and_round_trip(tmp_path:
     assert (
         encoder.stem.out_channels == 4 and encoder.proj.out_channels == 16 and encoder.out.out_channels == 8
     )
-    frames = tuple(torch.randn(2, 3, *SMALL["input_size"]) for _ in range(2))
-    with torch.no_grad():
-        unstacked, stacked = policy.model.backbone(frames), policy.model.backbone(torch.cat(frames, 1))
-    for got, want in zip(unstacked, stacked, strict=True):
-        torch.testing.assert_close(got, want, rtol=1e-5, atol=1e-5)
     policy.save_pretrained(tmp_path)
     reloaded = SwinPlusPolicy.from_pretrained(tmp_path)
     assert (reloaded.config.patch_stem, reloaded.config.patch_hidden) == (4, 16)

@@ -5,15 +5,12 @@ from __future__ import annotations
 
 import pytest
 import torch
-from lerobot_fixtures import make_config
+from lerobot_fixtures import SMALL, make_config
 
 from lerobot_swinplus import SwinPlusPolicy
 from lerobot_swinplus.jobs import recipes
 from lerobot_swinplus.policy.modeling_swinplus import combine_heads
 from lerobot_swinplus.policy.swin_ops import window_softmax
-
-# A small Swin+ (same blocks, shifts, masks and heads; fewer pixels and channels) keeps compilation short.
-SMALL = dict(input_size=(72, 78), patch_size=(8, 6), embed_dims=(8, 32), n_obs_steps=2, token_norm="none")
 
 
 def _batch(b: int, cfg) -> dict[str, torch.Tensor]:
@@ -137,14 +134,18 @@ def test_one_frame_memo_and_no_memo_in_training_mode() -> None:
         assert policy._memo is None
 
 
-@pytest.mark.parametrize("backbone", ["swinplus", "swin", "vit"])
-def test_backbones_take_the_frames_unstacked(backbone: str) -> None:
+@pytest.mark.parametrize(
+    ("backbone", "layers"),
+    [("swinplus", {}), ("swinplus", {"patch_stem": 4, "patch_hidden": 16}), ("swin", {}), ("vit", {})],
+)
+def test_backbones_take_the_frames_unstacked(backbone: str, layers: dict) -> None:
     """Every block's output from the frames as a tuple equals the one from their channel stack (the
-    conv and the linear patch embedding are linear in the channels, so each frame meets its slice)."""
+    conv and the linear patch embedding are linear in the channels, so each frame meets its slice; with
+    the Patch Encoder's extra layers, its first layer is)."""
     torch.manual_seed(0)
     norm = "layer" if backbone == "vit" else "none"
     model = SwinPlusPolicy(
-        make_config(**{**SMALL, "token_norm": norm}, backbone=backbone)
+        make_config(**{**SMALL, "token_norm": norm, **layers}, backbone=backbone)
     ).model.backbone.eval()
     frames = tuple(torch.randn(2, 3, *SMALL["input_size"]) for _ in range(2))
     with torch.no_grad():
