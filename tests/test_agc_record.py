@@ -153,6 +153,24 @@ def test_workers_record_the_same_episodes(tmp_path: Path) -> None:
         assert (tmp_path / "one" / name).read_text() == (tmp_path / "two" / name).read_text()
 
 
+def test_pooling_changes_the_screens_not_the_labels(tmp_path: Path) -> None:
+    """`max_pool_frames` changes only what the screens show: the expert's labels, the presses and the
+    rewards are the same, and each pooled screen is at least the last frame, pixel by pixel."""
+    kw = {"max_steps": STEPS, "noise": 0.2, "progress": False}
+    record(GAME, 1, tmp_path / "last", seed=3, max_pool_frames=1, **kw)
+    record(GAME, 1, tmp_path / "pooled", seed=3, max_pool_frames=2, **kw)
+    for name in ("trajectories/mspacman/0.txt", "actors/mspacman/0.csv"):
+        assert (tmp_path / "last" / name).read_text() == (tmp_path / "pooled" / name).read_text()
+    differ = 0
+    for k in range(STEPS + 1):
+        last, pooled = _screen(tmp_path / "last", 0, k), _screen(tmp_path / "pooled", 0, k)
+        assert (pooled >= last).all()
+        differ += int(not np.array_equal(pooled, last))
+    assert differ > STEPS // 4
+    with pytest.raises(ValueError, match="--max-pool-frames must be in"):
+        record(GAME, 1, tmp_path / "bad", max_pool_frames=5, **kw)
+
+
 def test_ids_append_refuse_and_overwrite(tmp_path: Path) -> None:
     kw = {"max_steps": 2, "progress": False}
     assert [s["traj_id"] for s in record(GAME, 2, tmp_path, **kw)] == [0, 1]

@@ -110,6 +110,54 @@ def test_same_seed_same_episode() -> None:
     np.testing.assert_array_equal(screens[0], screens[1])
 
 
+def test_one_pooled_frame_is_ale_v5_and_two_are_the_max_of_the_last_two() -> None:
+    """`max_pool_frames=1` replays ALE v5's own frameskip-4 env exactly (screens, rewards, ends, sticky
+    actions included); with 2 the screen is the pixel-wise max of the decision's last two emulator
+    frames, as a frameskip-1 ALE shows them, and the game (rewards, ends) is the same."""
+    v5 = gym.make("ALE/MsPacman-v5", frameskip=4, repeat_action_probability=0.25, disable_env_checker=True)
+    single = gym.make(
+        "ALE/MsPacman-v5", frameskip=1, repeat_action_probability=0.25, disable_env_checker=True
+    )
+    last, pooled = AtariEnv(max_pool_frames=1), AtariEnv(max_pool_frames=2)
+    first = [e.reset(seed=11)[0] for e in (v5, single)]
+    first += [e.reset(seed=11)[0]["pixels"] for e in (last, pooled)]
+    for screen in first[1:]:
+        np.testing.assert_array_equal(screen, first[0])
+    rng = np.random.default_rng(0)
+    differ = 0
+    for _ in range(150):
+        k = int(rng.integers(4))
+        screen, reward, terminated, truncated, info = v5.step(last.env_action_index[k])
+        frames, single_reward = [], 0.0
+        for _ in range(4):
+            frame, r, *_ = single.step(last.env_action_index[k])
+            frames.append(frame)
+            single_reward += r
+        obs_last, reward_last, terminated_last, truncated_last, info_last = last.step(k)
+        obs_pooled, reward_pooled, *_ = pooled.step(k)
+        np.testing.assert_array_equal(obs_last["pixels"], screen)
+        np.testing.assert_array_equal(frames[-1], screen)
+        np.testing.assert_array_equal(obs_pooled["pixels"], np.maximum(frames[-2], frames[-1]))
+        assert reward == reward_last == reward_pooled == single_reward
+        assert (terminated, truncated) == (terminated_last, truncated_last)
+        assert {key: info[key] for key in ("lives", "episode_frame_number", "frame_number")} == {
+            key: info_last[key] for key in ("lives", "episode_frame_number", "frame_number")
+        }
+        differ += int(not np.array_equal(obs_pooled["pixels"], screen))
+    assert differ > 50  # the ghosts flicker: most pooled screens show more than the last frame
+    for e in (v5, single, last, pooled):
+        e.close()
+
+
+def test_max_pool_frames_is_checked() -> None:
+    for bad in (0, 5):
+        with pytest.raises(ValueError, match="max_pool_frames must be in"):
+            AtariEnv(max_pool_frames=bad)
+        with pytest.raises(ValueError, match="max_pool_frames must be in"):
+            AtariEnvConfig(max_pool_frames=bad)
+    assert AtariEnvConfig(max_pool_frames=1).gym_kwargs["max_pool_frames"] == 1
+
+
 def test_time_limit_truncates() -> None:
     cfg = AtariEnvConfig(max_episode_steps=5)
     env = gym.make(cfg.gym_id, disable_env_checker=True, **cfg.gym_kwargs)

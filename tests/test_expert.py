@@ -130,7 +130,7 @@ def test_labels_are_fresh_decisions_whoever_acts() -> None:
         fresh._rng = copy.deepcopy(planner._rng)
         choice = act(env, obs["pixels"])
         scratch.ale.restoreState(state)
-        label = fresh.choose(scratch.ale, obs["pixels"])
+        label = fresh.choose(scratch.ale, scratch.render())
         if choice.label is not None and label is not None:
             assert label == choice.label
             compared += 1
@@ -171,3 +171,15 @@ def test_bad_arguments() -> None:
         labelled_actor(LookaheadPlanner(), 0, noise=1.5)
     with pytest.raises(ValueError, match="shallow_depth"):
         LookaheadPlanner(depth=2, shallow_depth=3)
+
+
+def test_the_expert_plays_the_same_game_whatever_the_observation_pools() -> None:
+    """The planner reads the emulator's last frame, not the pooled observation: its labels, and so the
+    baseline games (whose cache key leaves `max_pool_frames` out), are the same for 1 and 2 frames."""
+    games = []
+    for pool in (1, 2):
+        env = make_env(max_pool_frames=pool)
+        decisions = list(run_episode(env, expert_actor(LookaheadPlanner(), seed=3), seed=3, max_steps=120))
+        games.append([(d.label, d.action, d.reward) for d in decisions])
+        env.close()
+    assert games[0] == games[1]

@@ -76,3 +76,27 @@ def test_a_non_empty_output_is_kept(tmp_path: Path) -> None:
         main(["--output", str(out), "--steps", "5"])
     assert "--overwrite" in str(e.value.code) and "--resume" in str(e.value.code)
     assert [p.name for p in out.iterdir()] == ["keep.txt"]
+
+
+def test_a_policy_trained_on_an_agc_release_plays_single_frames(tmp_path: Path) -> None:
+    """An AGC release stores single console frames, so its policy's games (lerobot-eval) and recordings
+    (agc-record's on-policy and DAgger games) turn the env's screen pooling off; recorded data keeps
+    the default, which the env shares."""
+    from lerobot_swinplus.game.atari_env import DEFAULT_MAX_POOL_FRAMES, AtariEnv
+    from lerobot_swinplus.game.configuration_atari import AtariEnvConfig
+    from lerobot_swinplus.game.recorder import RecordSettings
+    from lerobot_swinplus.jobs.commands import eval_command, screen_pool
+
+    assert screen_pool(tmp_path) == 1 and screen_pool(None) is None
+    release = eval_command(
+        tmp_path / "ckpt", tmp_path / "eval", 30, 1000, max_pool_frames=screen_pool(tmp_path)
+    )
+    recorded = eval_command(tmp_path / "ckpt", tmp_path / "eval", 30, 1000, max_pool_frames=screen_pool(None))
+    assert "--env.max_pool_frames=1" in release
+    assert not any(a.startswith("--env.max_pool_frames") for a in recorded)
+    defaults = (
+        AtariEnvConfig().max_pool_frames,
+        RecordSettings().max_pool_frames,
+        AtariEnv().max_pool_frames,
+    )
+    assert defaults == (DEFAULT_MAX_POOL_FRAMES,) * 3

@@ -10,10 +10,17 @@
 
 The ALE v5 protocol is kept unless overridden: frameskip 4, sticky actions 0.25, episodes capped at
 108,000 emulator frames; `reset(seed=s)` reseeds the emulator and the sticky-action RNG.
+
+The observation is the pixel-wise maximum of a decision's last `max_pool_frames` emulator frames (the
+DQN preprocessing of Mnih et al. 2015); the default, 1, is ALE v5's own observation, the last frame.
+Ms. Pac-Man draws each ghost on only some frames, in no fixed period: with the last frame alone a ghost
+can be missing from both frames a two-frame policy stacks (docs/env_and_expert.md). The game itself is
+the same for every `max_pool_frames`: the emulator runs the same frames with the same presses.
 """
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -36,12 +43,16 @@ ALE_MAX_FRAMES = 108_000
 # Emulator frames per decision (ALE v5), and 60 Hz / frameskip: one decision = one frame of an eval video.
 DEFAULT_FRAMESKIP = 4
 DEFAULT_FPS = 60 // DEFAULT_FRAMESKIP
+# Emulator frames whose pixel-wise maximum is an observation (the module docstring). Pooling two
+# measured +136 +- 101 over six paired training seeds, not separated: ALE v5's observation stays.
+DEFAULT_MAX_POOL_FRAMES = 1
 
 
 class AtariEnv(gym.Env):
     """An ALE game whose discrete action `k` presses the button named `action_names[k]`.
 
-    Observation: `{"pixels": (210, 160, 3) uint8}` RGB screen, captured after the action's frames.
+    Observation: `{"pixels": (210, 160, 3) uint8}` RGB screen, the pixel-wise maximum of the last
+    `max_pool_frames` emulator frames of the action (after `reset`, the first frame).
     Action: a class index, as a python int, a numpy integer, or an int64 array of shape `(1,)` (what
     lerobot-eval sends each sub-env).
     Info: `lives`, `episode_frame_number`, `frame_number` (from ALE), `ale_action` (the ALE id of the
@@ -63,15 +74,20 @@ class AtariEnv(gym.Env):
         fps: int = DEFAULT_FPS,
         episode_log_dir: str | Path | None = None,
         snapshot_every: int = 250,
+        max_pool_frames: int = DEFAULT_MAX_POOL_FRAMES,
     ) -> None:
         if obs_type != "pixels":
             raise ValueError(f"obs_type must be 'pixels', got {obs_type!r}")
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be 'rgb_array' or None, got {render_mode!r}")
+        if not 1 <= max_pool_frames <= frameskip:
+            raise ValueError(f"max_pool_frames must be in [1, frameskip={frameskip}], got {max_pool_frames}")
         self.task = task
         self.task_description = f"Play the Atari game {task.split('-')[0]} (ALE/{task})."
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": fps}
+        self.frameskip, self.max_pool_frames = frameskip, max_pool_frames
+        self._frames: deque[np.ndarray] = deque(maxlen=max_pool_frames)  # the last emulator frames
         self._ale_env = gym.make(
             f"ALE/{task}",
             frameskip=frameskip,
@@ -88,6 +104,8 @@ class AtariEnv(gym.Env):
         )
         # ALE ids of the full 18-action set (the ids AGC trajectories store), per class index.
         self.ale_action_ids: tuple[int, ...] = tuple(ALE_ACTION_IDS[n] for n in self.action_names)
+        game_actions = self.ale.getLegalActionSet() if full_action_space else self.ale.getMinimalActionSet()
+        self._presses = tuple(game_actions[i] for i in self.env_action_index)
         self.action_space = spaces.Discrete(len(self.action_names))
         if snapshot_every < 1:
             raise ValueError(f"snapshot_every must be >= 1, got {snapshot_every}")
@@ -128,6 +146,8 @@ class AtariEnv(gym.Env):
         super().reset(seed=seed)
         self._save_log(finished=False)  # an episode cut by a TimeLimit outside this env
         screen, info = self._ale_env.reset(seed=seed, options=options)
+        self._frames.clear()
+        self._frames.append(screen)
         if self.episode_log_dir is not None and seed is not None:
             self._log = EpisodeLog(seed, self.snapshot_every)
             self._log.start(screen)
@@ -135,8 +155,21 @@ class AtariEnv(gym.Env):
 
     def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         k = self.class_index(action)
-        screen, reward, terminated, truncated, info = self._ale_env.step(self.env_action_index[k])
-        info = self._clean_info(info)
+        ale, press, reward = self.ale, self._presses[k], 0.0
+        # ale-py's own step (`ale_py.env.AtariEnv.step`: `frameskip` presses, then the game-over
+        # checks), run here so that the decision's last frames can be pooled.
+        first_kept = self.frameskip - self.max_pool_frames
+        for i in range(self.frameskip):
+            reward += ale.act(press)
+            if i >= first_kept:
+                self._frames.append(ale.getScreenRGB())
+        terminated, truncated = ale.game_over(with_truncation=False), ale.game_truncated()
+        screen = self._pooled()
+        info = {
+            "lives": ale.lives(),
+            "episode_frame_number": ale.getEpisodeFrameNumber(),
+            "frame_number": ale.getFrameNumber(),
+        }
         info["ale_action"] = self.ale_action_ids[k]
         # A game has a score, not a success. Saying so explicitly matters: lerobot-eval 0.6.1 reads a
         # missing `is_success` as `bool([False, ...])`, i.e. a 100 % success rate.
@@ -159,11 +192,21 @@ class AtariEnv(gym.Env):
         noop = ale_py.Action(ALE_ACTION_IDS["NOOP"])
         for _ in range(frames):
             self.ale.act(noop)
-        return {"pixels": self.ale.getScreenRGB()}
+            self._frames.append(self.ale.getScreenRGB())
+        return {"pixels": self._pooled()}
 
     def render(self) -> np.ndarray:
-        """The current `(210, 160, 3)` uint8 RGB screen."""
+        """The emulator's last `(210, 160, 3)` uint8 RGB frame (not pooled: what a video shows)."""
         return self.ale.getScreenRGB()
+
+    def observed_screen(self) -> np.ndarray:
+        """The screen of the latest observation `(210, 160, 3)` uint8: the pooled frames (a new array)."""
+        return self._pooled()
+
+    def _pooled(self) -> np.ndarray:
+        """The pixel-wise maximum of the kept frames `(210, 160, 3)` uint8 (a new array)."""
+        frames = self._frames
+        return frames[-1].copy() if len(frames) == 1 else np.maximum.reduce(frames)
 
     def close(self) -> None:
         self._save_log(finished=False)

@@ -67,8 +67,9 @@ SOURCE_PATTERNS = (
     "lerobot_swinplus/game/expert/*.py",
 )
 
-# Arguments that change how a game is logged, not how it is played.
-NOT_IN_KEY = frozenset({"episode_log_dir", "snapshot_every"})
+# Arguments that change how a game is logged, or what a policy would see, not how these agents play it:
+# the random agent reads no screen, and the expert reads the emulator's last frame, not the pooled one.
+NOT_IN_KEY = frozenset({"episode_log_dir", "snapshot_every", "max_pool_frames"})
 
 # The libraries whose behaviour a score depends on, by import name.
 LIBRARIES = ("ale_py", "gymnasium", "numpy", "cv2")

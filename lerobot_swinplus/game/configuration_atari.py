@@ -25,7 +25,13 @@ from lerobot.utils.constants import ACTION, OBS_IMAGE
 
 from dataset_tools.agc_layout import PAPER_ACTIONS, SCREEN_HEIGHT, SCREEN_WIDTH
 
-from .atari_env import ALE_MAX_FRAMES, DEFAULT_FPS, DEFAULT_FRAMESKIP, register_atari_envs
+from .atari_env import (
+    ALE_MAX_FRAMES,
+    DEFAULT_FPS,
+    DEFAULT_FRAMESKIP,
+    DEFAULT_MAX_POOL_FRAMES,
+    register_atari_envs,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -60,6 +66,7 @@ class AtariEnvConfig(EnvConfig):
     obs_type: str = "pixels"
     episode_log_dir: str | None = None
     snapshot_every: int = 250
+    max_pool_frames: int = DEFAULT_MAX_POOL_FRAMES
     render_mode: str = "rgb_array"
     features: dict[str, PolicyFeature] = field(
         default_factory=lambda: {
@@ -74,6 +81,10 @@ class AtariEnvConfig(EnvConfig):
             raise ValueError(f"atari env supports obs_type='pixels' only, got {self.obs_type!r}")
         if self.frameskip < 1:
             raise ValueError(f"frameskip must be >= 1, got {self.frameskip}")
+        if not 1 <= self.max_pool_frames <= self.frameskip:
+            raise ValueError(
+                f"max_pool_frames must be in [1, frameskip={self.frameskip}], got {self.max_pool_frames}"
+            )
         if self.snapshot_every < 1:
             raise ValueError(f"snapshot_every must be >= 1, got {self.snapshot_every}")
         if self.max_episode_steps is not None and self.max_episode_steps < 1:
@@ -101,6 +112,7 @@ class AtariEnvConfig(EnvConfig):
             "fps": self.fps,
             "episode_log_dir": self.episode_log_dir,
             "snapshot_every": self.snapshot_every,
+            "max_pool_frames": self.max_pool_frames,
             # gym.make wraps the env in a TimeLimit (lerobot-eval reads its `_max_episode_steps`).
             "max_episode_steps": self.time_limit,
         }

@@ -20,6 +20,7 @@ from typing import Any
 
 from dataset_tools.cli_signals import signals_raise_keyboard_interrupt
 
+from .atari_env import DEFAULT_MAX_POOL_FRAMES
 from .expert.planner import DEFAULT_DANGER_RADIUS, DEFAULT_DEPTH, DEFAULT_SHALLOW_DEPTH
 from .recorder import DEFAULT_NOOP_MAX, SUPPORTED_GAMES, RecordingInterrupted, record
 
@@ -36,6 +37,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="episode e uses seed SEED + e (default 0)")
     p.add_argument("--frame-skip", type=int, default=4, help="emulator frames per decision (default 4)")
     p.add_argument("--sticky", type=float, default=0.25, help="sticky-action probability (default 0.25)")
+    p.add_argument(
+        "--max-pool-frames",
+        type=int,
+        default=DEFAULT_MAX_POOL_FRAMES,
+        help="each screen is the pixel-wise max of the decision's last N emulator frames "
+        f"(default {DEFAULT_MAX_POOL_FRAMES}, as the atari env's observation; 1: the last frame)",
+    )
     p.add_argument(
         "--noop-max",
         type=int,
@@ -112,6 +120,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 seed=args.seed,
                 frame_skip=args.frame_skip,
                 sticky=args.sticky,
+                max_pool_frames=args.max_pool_frames,
                 depth=args.depth,
                 shallow_depth=args.shallow_depth,
                 danger_radius=args.danger_radius,

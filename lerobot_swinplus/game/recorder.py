@@ -11,28 +11,20 @@ action is the **expert's label** for that state (an ALE id: 2 UP, 3 RIGHT, 4 LEF
 planner decision whoever pressed the button. On a frozen board (the intro, a death animation, the
 pause after a ghost is eaten), where no action changes the game, the row holds NOOP, which the
 converter drops and counts: only decisions that matter become training frames. Row k's reward is what
-decision k-1 earned and its score the running total, as in AGC. After the last decision one more row
-holds the final screen with its reward and terminal flag (1 at game over, 0 when `--max-steps` cut the
-episode) and NOOP, so the rewards still add up to the game score.
+decision k-1 earned, its score the running total, as in AGC. A last row holds the final screen, reward,
+terminal flag (1 at game over, 0 when `--max-steps` cut it) and NOOP: the rewards add up to the score.
 
-Who pressed: the expert, unless
-  * `--policy CKPT --beta B`: DAgger (Ross et al. 2011). At each decision the checkpoint's choice is
-    pressed with probability 1 - B, the expert's with probability B; B = 1 is plain recording;
-  * `--noise E`: with probability E a uniformly random button replaces the press (DART-style
-    exploration: the states leave the expert's path, the labels stay the expert's).
-What was pressed and by whom goes to `DEMO_ROOT/actors/mspacman/<id>.csv` (`frame,actor,action`;
-replaying those actions from the episode's seed and no-op start reproduces the screens); the
-per-episode summary counts the actors.
+Who pressed: the expert, unless `--policy CKPT --beta B` (DAgger, Ross et al. 2011: the checkpoint's
+choice with probability 1 - B) or `--noise E` (a uniformly random button with probability E,
+DART-style: the states leave the expert's path, the labels stay the expert's). Presses and actors go to
+`DEMO_ROOT/actors/mspacman/<id>.csv` (`frame,actor,action`; replaying them reproduces the screens).
 
-Episodes play `AtariEnv` under the evaluation protocol (ALE v5: sticky actions 0.25 unless
-`--sticky`), episode e with seed `--seed + e`, after a no-op start of 0..`--noop-max` emulator frames
-drawn from that seed, which shifts where decisions fall in the game's animation: different seeds give
-different games from the first decision. Ids are consecutive integers, after the largest id already
-in DEMO_ROOT (so a second run appends), or from `--first-id`; an existing id is never overwritten
-without `--overwrite`. The screens are written as the episode plays and the `.txt` last: Ctrl-C (or
-SIGTERM) removes the unfinished episodes' files, finished episodes stay whole. Per-episode summaries
-are printed as JSON and appended to `DEMO_ROOT/agc_record.jsonl`. `--workers N` plays N episodes at a
-time in separate processes.
+Episodes play `AtariEnv` under the evaluation protocol (sticky actions 0.25 unless `--sticky`; each
+screen is the env's observation, pooled over `--max-pool-frames`), episode e with seed `--seed + e`,
+after a no-op start of 0..`--noop-max` emulator frames drawn from that seed. Ids follow the largest id
+in DEMO_ROOT (a second run appends), or `--first-id`; an existing id needs `--overwrite`. Screens are
+written as the episode plays, the `.txt` last: Ctrl-C (or SIGTERM) removes unfinished episodes. Summaries:
+stdout and `DEMO_ROOT/agc_record.jsonl`, one per episode. `--workers N`: N processes.
 """
 
 from __future__ import annotations
@@ -64,6 +56,7 @@ from dataset_tools.agc_layout import (
     write_trajectory_text,
 )
 
+from .atari_env import DEFAULT_MAX_POOL_FRAMES
 from .expert.episodes import POLICY, labelled_actor, make_env, run_episode
 from .expert.planner import LookaheadPlanner
 from .play import PolicyPlayer
@@ -90,6 +83,7 @@ class RecordSettings:
     game: str = "mspacman"
     frame_skip: int = 4
     sticky: float = 0.25
+    max_pool_frames: int = DEFAULT_MAX_POOL_FRAMES
     depth: int | None = None
     shallow_depth: int | None = None
     danger_radius: int | None = None
@@ -106,6 +100,8 @@ class RecordSettings:
             raise ValueError(f"no expert for game {self.game!r}; supported: {', '.join(SUPPORTED_GAMES)}")
         if not 0.0 <= self.sticky <= 1.0:
             raise ValueError(f"--sticky must be in [0, 1], got {self.sticky}")
+        if not 1 <= self.max_pool_frames <= self.frame_skip:
+            raise ValueError(f"--max-pool-frames must be in [1, --frame-skip], got {self.max_pool_frames}")
         if not 0.0 <= self.noise <= 1.0:
             raise ValueError(f"--noise must be in [0, 1], got {self.noise}")
         if not 0.0 <= self.beta <= 1.0:
@@ -171,6 +167,7 @@ class Recorder:
             task=f"{AGC_GAMES[settings.game]}-v5",
             frameskip=settings.frame_skip,
             repeat_action_probability=settings.sticky,
+            max_pool_frames=settings.max_pool_frames,
             render_mode="rgb_array",
         )
         knobs = {"depth": settings.depth, "shallow_depth": settings.shallow_depth}
@@ -243,7 +240,7 @@ class Recorder:
                 raise ValueError(f"max_steps={s.max_steps}: an episode needs at least one decision")
             # The final state: its reward and terminal flag, and NOOP (dropped by the converter).
             k = len(rows)
-            write_screen(sdir / f"{k}.png", self.env.render())
+            write_screen(sdir / f"{k}.png", self.env.observed_screen())
             rows.append(AgcRow(frame=k, reward=reward_in, score=score, terminal=terminal, action=NOOP))
             write_actors(root, game, traj_id, pressed)
             write_trajectory_text(root, game, traj_id, rows)
@@ -266,6 +263,7 @@ class Recorder:
             "actors": dict(sorted(Counter(a for _, a, _ in pressed).items())),
             "noop_frames": noop,
             "noise": s.noise,
+            "max_pool_frames": s.max_pool_frames,
             "policy": s.policy,
             "beta": s.beta,
             # On-policy agreement: how often the policy pressed what the expert would have, on the
@@ -302,6 +300,7 @@ def record(
     frame_skip: int = 4,
     *,
     sticky: float = 0.25,
+    max_pool_frames: int = DEFAULT_MAX_POOL_FRAMES,
     depth: int | None = None,
     shallow_depth: int | None = None,
     danger_radius: int | None = None,
@@ -324,6 +323,7 @@ def record(
         seed: episode e is played with `reset(seed=seed + e)`.
         frame_skip: emulator frames per decision (ALE v5: 4).
         sticky: ALE repeat_action_probability (v5: 0.25).
+        max_pool_frames: screens pool the decision's last this many emulator frames (`AtariEnv`).
         depth, shallow_depth, danger_radius: planner knobs (see `LookaheadPlanner`; None = its default).
         max_steps: cut each episode after this many decisions (None: play to game over).
         noop_max: longest no-op start, in emulator frames.
@@ -342,6 +342,7 @@ def record(
         game=game,
         frame_skip=frame_skip,
         sticky=sticky,
+        max_pool_frames=max_pool_frames,
         depth=depth,
         shallow_depth=shallow_depth,
         danger_radius=danger_radius,

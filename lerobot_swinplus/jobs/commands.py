@@ -27,7 +27,7 @@ from dataset_tools.agc_layout import AGC_FPS
 from dataset_tools.agc_to_lerobot import available_trajectories
 
 from ..game import baseline_cache
-from ..game.atari_env import DEFAULT_FRAMESKIP
+from ..game.atari_env import DEFAULT_FRAMESKIP, DEFAULT_MAX_POOL_FRAMES
 from ..game.baseline_cache import quiet_emulator
 from .console import shown
 
@@ -36,6 +36,20 @@ logger = logging.getLogger("swinplus")
 # The jobs train and play Ms. Pac-Man: the only game with an expert, an env task and cached baselines.
 GAME = "mspacman"
 REPO_ID = "local/mspacman"
+# What the reports say the policy's screens are (the atari env's and agc-record's default).
+SCREENS = (
+    "each screen the last of its frames"
+    if DEFAULT_MAX_POOL_FRAMES == 1
+    else f"each screen the max of its last {DEFAULT_MAX_POOL_FRAMES} frames"
+)
+
+
+def screen_pool(agc_root: Path | None) -> int | None:
+    """The `max_pool_frames` a job's games and recordings must use: 1 for a policy trained on an AGC
+    release (its screens are single console frames), else None (the env's and agc-record's default)."""
+    return 1 if agc_root else None
+
+
 # Processes for the expert's baseline games when nothing else runs (swinplus-table4's references).
 BASELINE_WORKERS = 2
 
@@ -216,14 +230,17 @@ def eval_command(
     max_episode_steps: int | None = None,
     batch_size: int = 1,
     episode_log_dir: Path | None = None,
+    max_pool_frames: int | None = None,
 ) -> list[str]:
     """`lerobot-eval` with the project's game protocol: Ms. Pac-Man through `--env.type=atari`,
     episode i reset with seed `seed + i` (whatever `batch_size`, lerobot-eval's vector envs), full
     games unless `max_episode_steps`; with `episode_log_dir` the env logs every episode there
-    (`envs.episode_log`)."""
+    (`envs.episode_log`); `max_pool_frames` overrides the env's screen pooling (`screen_pool`)."""
     cap = [f"--env.max_episode_steps={max_episode_steps}"] if max_episode_steps else []
     if episode_log_dir is not None:
         cap.append(f"--env.episode_log_dir={episode_log_dir}")
+    if max_pool_frames is not None:
+        cap.append(f"--env.max_pool_frames={max_pool_frames}")
     return [
         bin_path("lerobot-eval"),
         f"--policy.path={ckpt}",

@@ -141,7 +141,9 @@ def labelled_actor(
     last = [0]
 
     def act(env: AtariEnv, screen: np.ndarray) -> Choice:
-        label = planner.choose(env.ale, screen)
+        # The planner reads the maze from the emulator's last frame, not from the (pooled) observation,
+        # so its labels, and the expert's games, do not depend on `max_pool_frames`.
+        label = planner.choose(env.ale, env.render())
         if other is not None and (other_action := other(screen)) is not None and beta_rng.random() >= beta:
             action, actor = other_action, POLICY
         else:

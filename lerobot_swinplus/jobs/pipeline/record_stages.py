@@ -13,7 +13,7 @@ from pathlib import Path
 from dataset_tools.agc_layout import discard_trajectory, existing_ids
 
 from ...game.recorder import SUMMARY_FILE
-from ..commands import GAME, REPO_ID, bin_path, dataset_size, finish, run, spacing_args, start
+from ..commands import GAME, REPO_ID, bin_path, dataset_size, finish, run, screen_pool, spacing_args, start
 from ..console import Stage, bar_progress
 from ..recipes import Recipe
 from ..run_folder import Job
@@ -70,6 +70,12 @@ def convert_command(
         *spacing_args(agc_release),
         *ids,
     ]
+
+
+def _pool(job: Job) -> list[str]:
+    """agc-record's screen pooling where the policy acting was trained on an AGC release."""
+    pool = screen_pool(job.args.agc_root)
+    return [] if pool is None else ["--max-pool-frames", str(pool)]
 
 
 def read_record_summary(log_text: str) -> dict:
@@ -152,7 +158,7 @@ def dagger_stage(job: Job, r: int, ckpt: Path) -> dict:
     log = job.logs / f"dagger_round{r}.log"
     what = f"agc-record --policy <round {r - 1} checkpoint> --beta {rec.dagger_beta}, {rec.dagger_episodes} episodes"
     with Stage(f"dagger round {r}", what, log, bar_progress) as stage:
-        cmd = record_command(job.demos, rec.dagger_episodes, DAGGER_SEED + 100 * r, rec)
+        cmd = record_command(job.demos, rec.dagger_episodes, DAGGER_SEED + 100 * r, rec, *_pool(job))
         cmd += [
             "--policy",
             str(ckpt),
@@ -187,7 +193,9 @@ def onpolicy_stage(job: Job, ckpt: Path) -> dict | None:
     seeds = f"seeds {ONPOLICY_SEED}..{ONPOLICY_SEED + episodes - 1}"
     what = f"agc-record --policy <checkpoint> --beta 0, {episodes} episodes on {seeds}, the expert labelling"
     with Stage("on-policy agreement", what, log, bar_progress) as stage:
-        cmd = record_command(root, episodes, ONPOLICY_SEED, job.recipe, "--policy", str(ckpt), "--beta", "0")
+        cmd = record_command(
+            root, episodes, ONPOLICY_SEED, job.recipe, *_pool(job), "--policy", str(ckpt), "--beta", "0"
+        )
         summary = read_record_summary(run(cmd, log, threads=1))
         summary["seed"] = ONPOLICY_SEED
         agreement = summary["policy_agreement"]

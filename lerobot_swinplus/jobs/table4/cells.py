@@ -26,6 +26,7 @@ from ..commands import (
     parse_train_log,
     run,
     score_stats,
+    screen_pool,
     train_command,
 )
 from ..console import Stage, bar_progress, shown, train_progress
@@ -238,7 +239,14 @@ def train_one(
     )
     with Stage(f"{name}: play", play_what, logs / "eval.log") as stage:
         run(
-            eval_command(ckpt, eval_dir, len(game_seeds), game_seeds[0], args.max_episode_steps),
+            eval_command(
+                ckpt,
+                eval_dir,
+                len(game_seeds),
+                game_seeds[0],
+                args.max_episode_steps,
+                max_pool_frames=args.max_pool_frames or screen_pool(args.agc_root),
+            ),
             logs / "eval.log",
             threads=1,
         )

@@ -38,7 +38,7 @@ from pathlib import Path
 
 from lerobot.datasets import LeRobotDatasetMetadata
 
-from ..commands import GAME, REPO_ID, agc_release_problem, bin_path, run, score_stats, spacing_args
+from ..commands import GAME, REPO_ID, SCREENS, agc_release_problem, bin_path, run, score_stats, spacing_args
 from ..console import Stage, shown
 from ..recipes import SCALES
 from ..run_folder import changed_flags, flag_values
@@ -123,6 +123,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--seed", type=int, default=1000, help="first game seed (lerobot-eval's --seed)")
     parser.add_argument("--max-episode-steps", type=int, help="cap on env steps per episode")
+    parser.add_argument(
+        "--max-pool-frames",
+        type=int,
+        help="the games' --env.max_pool_frames, for a dataset recorded with agc-record --max-pool-frames N "
+        "(default: the env's; 1 with --agc-root)",
+    )
     parser.add_argument(
         "--reference-report",
         type=Path,
@@ -291,7 +297,7 @@ def main(argv: list[str] | None = None) -> None:
         "seeds": seeds,
         "episodes_per_ckpt": args.eval_episodes,
         "protocol": "ALE MsPacman-v5 through `lerobot-eval --env.type=atari` (frameskip 4, sticky actions "
-        f"0.25, to game over), game seeds {game_seeds[0]}..{game_seeds[-1]} for every backbone and agent"
+        f"0.25, {SCREENS}, to game over), game seeds {game_seeds[0]}..{game_seeds[-1]} for every backbone and agent"
         + (
             f" (training seed i's checkpoint plays the i-th block of {args.eval_episodes})"
             if args.game_seeds == "spread" and len(seeds) > 1
