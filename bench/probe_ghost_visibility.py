@@ -10,7 +10,7 @@ each pair of consecutive decisions this counts, per ghost, whether its exact col
 
     HF_HUB_OFFLINE=1 .venv/bin/python bench/probe_ghost_visibility.py --seeds 500,501 --max-steps 1500
 
-Prints one table (docs/env_and_expert.md, "Why the observation pools two frames").
+Prints one table (docs/env_and_expert.md, "Pooling frames").
 """
 
 from __future__ import annotations
