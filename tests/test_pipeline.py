@@ -107,6 +107,17 @@ def test_main_job_tiny(tmp_path: Path) -> None:
     assert r1["played"]["episodes"] == 1 and r1["played"]["actors"].get("policy", 0) > 0
     summaries = [json.loads(line) for line in (out / "demos" / "agc_record.jsonl").read_text().splitlines()]
     assert [s["policy"] is not None for s in summaries] == [False, False, True]
+    # The recipe's screen pooling reaches every recording (expert, held-out, DAgger, on-policy) and game.
+    held = json.loads((out / "heldout" / "agc_record.jsonl").read_text().splitlines()[-1])
+    on_policy = json.loads((out / "onpolicy" / "agc_record.jsonl").read_text().splitlines()[-1])
+    assert (
+        {s["max_pool_frames"] for s in [*summaries, held, on_policy]}
+        == {SCALES["tiny"].max_pool_frames}
+        == {2}
+    )
+    for log in ("eval.log", "select_c0.log", "select_c1.log"):
+        assert "--env.max_pool_frames=2" in (out / "logs" / log).read_text().splitlines()[0], log
+    assert "each screen the max of its last 2 frames" in info["protocol"]
     # Round 0's two candidates: seeds 1000 and 1001, each played on selection seeds 3000-3001 through
     # lerobot-eval; the job kept the higher mean and went on from that checkpoint.
     cands = r0["candidates"]

@@ -88,6 +88,7 @@ def test_a_policy_trained_on_an_agc_release_plays_single_frames(tmp_path: Path) 
     from lerobot_swinplus.jobs.commands import eval_command, screen_pool
 
     assert screen_pool(tmp_path) == 1 and screen_pool(None) is None
+    assert screen_pool(tmp_path, recorded=2) == 1 and screen_pool(None, recorded=2) == 2
     release = eval_command(
         tmp_path / "ckpt", tmp_path / "eval", 30, 1000, max_pool_frames=screen_pool(tmp_path)
     )

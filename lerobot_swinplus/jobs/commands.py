@@ -36,18 +36,24 @@ logger = logging.getLogger("swinplus")
 # The jobs train and play Ms. Pac-Man: the only game with an expert, an env task and cached baselines.
 GAME = "mspacman"
 REPO_ID = "local/mspacman"
-# What the reports say the policy's screens are (the atari env's and agc-record's default).
-SCREENS = (
-    "each screen the last of its frames"
-    if DEFAULT_MAX_POOL_FRAMES == 1
-    else f"each screen the max of its last {DEFAULT_MAX_POOL_FRAMES} frames"
-)
 
 
-def screen_pool(agc_root: Path | None) -> int | None:
+def screens(pool: int | None) -> str:
+    """What a report says the policy's screens are, for `max_pool_frames` = `pool` (None: the atari
+    env's and agc-record's default)."""
+    pool = DEFAULT_MAX_POOL_FRAMES if pool is None else pool
+    return (
+        "each screen the last of its frames"
+        if pool == 1
+        else f"each screen the max of its last {pool} frames"
+    )
+
+
+def screen_pool(agc_root: Path | None, recorded: int | None = None) -> int | None:
     """The `max_pool_frames` a job's games and recordings must use: 1 for a policy trained on an AGC
-    release (its screens are single console frames), else None (the env's and agc-record's default)."""
-    return 1 if agc_root else None
+    release (its screens are single console frames), else `recorded`, the pooling its own recording
+    used (None: the env's and agc-record's default)."""
+    return 1 if agc_root else recorded
 
 
 # Processes for the expert's baseline games when nothing else runs (swinplus-table4's references).

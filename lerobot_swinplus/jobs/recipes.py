@@ -18,6 +18,9 @@ class Recipe:
     epochs: float  # round 0: passes over the expert frames (unless `steps` is set)
     policy_args: tuple[str, ...] = ()
     noise: float = 0.0  # probability of a random press while recording (labels stay the expert's)
+    # Each screen the pixel-wise max of a decision's last N emulator frames, in the recording and in
+    # every game the policy plays (agc-record --max-pool-frames, --env.max_pool_frames); 1: ALE v5's.
+    max_pool_frames: int = 1
     batch_size: int = 16  # per lerobot-train process
     # lerobot-train processes (`accelerate launch`, data-parallel, one thread each).
     train_processes: int = 1
@@ -62,6 +65,7 @@ class Recipe:
             "dagger_steps",
             "candidates",
             "select_episodes",
+            "max_pool_frames",
         ):
             if getattr(self, name) < 1:
                 raise ValueError(f"`{name}` must be >= 1, got {getattr(self, name)}")
@@ -144,17 +148,18 @@ SCALES = {
         "the best recipe measured for a 25-minute budget on 2 CPU cores (docs/quality.md)",
         episodes=32,
         epochs=1.0,
-        # ~0.7 epoch of the ~56,000 frames; 10 min at ~4 steps/s. At lr 1e-3, 3,000 steps scored no
+        # ~0.5 epoch of the ~72,000 noise-free frames; 10 min at ~4 steps/s. At lr 1e-3, 3,000 steps scored no
         # more (seeds 1 / 2: 1,580 / 1,809 against 1,648 / 2,019; docs/quality.md rows 19, 19a), nor
         # did 3,300 in Table 4's protocol (+79 +- 257 over six paired seeds, rows 39-39e).
         steps=2300,
-        # A hidden patch layer (`--policy.patch_hidden=128`) lifted held-out accuracy by 2.9 +- 0.5 points
-        # and the score by +103 +- 175 over eight paired seeds (rows 47-47g): not separated, not adopted.
-        policy_args=PLAYING_POLICY + DEFAULT_LR,
-        # Noise 0.25 scored less over four training seeds (mean 1,490 against 1,747; rows 21-21c). Noise 0
-        # scored more on four of six seeds (mean 1,959 against 1,709, paired t 1.4) and less in the job's
-        # own draw (1,535 against 1,837; rows 22-26c): not established, so the default stays.
-        noise=0.1,
+        # Three levers that each scored more alone without separating (docs/quality.md): a hidden patch
+        # layer (`--policy.patch_hidden=128`, +103 +- 175 over eight paired seeds, rows 47-47g), no
+        # exploration noise while recording (+250 +- 170 over six, rows 22-26c) and screens pooled over
+        # two frames (+136 +- 101 over six, rows 48-48e). Together they scored +532 +- 148 over four
+        # paired seeds, each seed higher (rows 49-49c).
+        policy_args=PLAYING_POLICY + DEFAULT_LR + ("--policy.patch_hidden=128",),
+        noise=0.0,
+        max_pool_frames=2,
         # At lr 3e-4: a DAgger round (8 episodes, 900 steps, ~6 min) measured 2,195 after the round-0
         # checkpoint's 2,344, and it fits 25 min only with fewer round-0 steps (2,000 + the round: 1,420;
         # docs/quality.md rows 7-15). At lr 1e-3, a round of 16 policy episodes beside 8 expert ones
@@ -192,6 +197,7 @@ SCALES = {
         epochs=1.0,
         policy_args=PLAYING_POLICY,
         noise=0.1,
+        max_pool_frames=2,
         batch_size=8,
         record_max_steps=100,
         dagger_rounds=1,

@@ -101,7 +101,7 @@ def _play_all(
             args.max_episode_steps,
             args.eval_batch_size,
             episode_log_dir=job.episode_logs("policy"),
-            max_pool_frames=screen_pool(args.agc_root),
+            max_pool_frames=screen_pool(args.agc_root, job.recipe.max_pool_frames),
         ),
         job.logs / "eval.log",
         # Baselines still to play use the other core; when the cache serves them all, lerobot-eval

@@ -73,9 +73,9 @@ def convert_command(
 
 
 def _pool(job: Job) -> list[str]:
-    """agc-record's screen pooling where the policy acting was trained on an AGC release."""
-    pool = screen_pool(job.args.agc_root)
-    return [] if pool is None else ["--max-pool-frames", str(pool)]
+    """agc-record's screen pooling: the recipe's, or single frames where the policy acting was trained
+    on an AGC release."""
+    return ["--max-pool-frames", str(screen_pool(job.args.agc_root, job.recipe.max_pool_frames))]
 
 
 def read_record_summary(log_text: str) -> dict:
@@ -96,7 +96,14 @@ def record_stage(job: Job) -> dict:
         phases = ["--noop-phases", ",".join(map(str, TRAIN_PHASES))]
         train = start(
             record_command(
-                job.demos, rec.episodes, job.args.record_seed, rec, "--noise", str(rec.noise), *phases
+                job.demos,
+                rec.episodes,
+                job.args.record_seed,
+                rec,
+                "--noise",
+                str(rec.noise),
+                *phases,
+                *_pool(job),
             ),
             log,
             threads=1,
@@ -112,6 +119,7 @@ def record_stage(job: Job) -> dict:
                 held_recipe,
                 "--noop-phases",
                 str(HELDOUT_PHASE),
+                *_pool(job),
                 progress=False,
             ),
             held_log,

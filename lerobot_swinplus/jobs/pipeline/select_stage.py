@@ -57,7 +57,7 @@ def select_stage(job: Job, ckpts: list[Path]) -> dict:
                     args.max_episode_steps,
                     args.eval_batch_size,
                     episode_log_dir=games[k],
-                    max_pool_frames=screen_pool(args.agc_root),
+                    max_pool_frames=screen_pool(args.agc_root, job.recipe.max_pool_frames),
                 ),
                 logs[k],
                 threads=threads,

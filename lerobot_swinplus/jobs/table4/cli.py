@@ -38,7 +38,17 @@ from pathlib import Path
 
 from lerobot.datasets import LeRobotDatasetMetadata
 
-from ..commands import GAME, REPO_ID, SCREENS, agc_release_problem, bin_path, run, score_stats, spacing_args
+from ..commands import (
+    GAME,
+    REPO_ID,
+    agc_release_problem,
+    bin_path,
+    run,
+    score_stats,
+    screen_pool,
+    screens,
+    spacing_args,
+)
 from ..console import Stage, shown
 from ..recipes import SCALES
 from ..run_folder import changed_flags, flag_values
@@ -297,7 +307,7 @@ def main(argv: list[str] | None = None) -> None:
         "seeds": seeds,
         "episodes_per_ckpt": args.eval_episodes,
         "protocol": "ALE MsPacman-v5 through `lerobot-eval --env.type=atari` (frameskip 4, sticky actions "
-        f"0.25, {SCREENS}, to game over), game seeds {game_seeds[0]}..{game_seeds[-1]} for every backbone and agent"
+        f"0.25, {screens(args.max_pool_frames or screen_pool(args.agc_root))}, to game over), game seeds {game_seeds[0]}..{game_seeds[-1]} for every backbone and agent"
         + (
             f" (training seed i's checkpoint plays the i-th block of {args.eval_episodes})"
             if args.game_seeds == "spread" and len(seeds) > 1
