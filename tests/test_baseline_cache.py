@@ -212,6 +212,7 @@ def test_the_evaluate_stage_serves_cached_baselines_and_keeps_their_action_share
     the same scores and the same expert / random action distribution (from the cache entries: the
     served games have no episode log)."""
     from lerobot_swinplus.jobs.pipeline import evaluate_stages as ps
+    from lerobot_swinplus.jobs.recipes import SCALES
     from lerobot_swinplus.jobs.run_folder import Job
 
     threads_given = []
@@ -237,7 +238,7 @@ def test_the_evaluate_stage_serves_cached_baselines_and_keeps_their_action_share
     )
     results = []
     for run in ("first", "second"):
-        job = Job(tmp_path / run, None, args)
+        job = Job(tmp_path / run, SCALES["tiny"], args)  # its screen pooling reaches lerobot-eval
         job.logs.mkdir(parents=True)
         scores = ps.evaluate_stage(job, ckpt)
         results.append((scores, ps.watch_stage(job, ckpt, scores)["actions"]))
