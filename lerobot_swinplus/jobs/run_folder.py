@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from .commands import screen_pool
+
 STATE_FILE = "job.json"
 # Flags that do not change what the stages compute.
 NOT_COMPARED = ("output", "overwrite", "resume")
@@ -72,6 +74,12 @@ class Job:
     @property
     def demos(self) -> Path:
         return Path(self.args.agc_root) if self.args.agc_root else self.out / "demos"
+
+    @property
+    def max_pool_frames(self) -> int:
+        """The screen pooling of every recording and game of the job: the recipe's, or 1 for an AGC
+        release (`commands.screen_pool`)."""
+        return screen_pool(self.args.agc_root, self.recipe.max_pool_frames)
 
     @property
     def heldout_demos(self) -> Path:

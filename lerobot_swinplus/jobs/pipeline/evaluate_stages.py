@@ -14,7 +14,7 @@ import numpy as np
 from ...game import baseline_cache, life_ends
 from ...game.baseline_cache import quiet_emulator
 from ...game.episode_log import read_episode_logs
-from ..commands import baseline_scores, eval_command, eval_scores, finish, score_stats, screen_pool, start
+from ..commands import baseline_scores, eval_command, eval_scores, finish, score_stats, start
 from ..console import Games, Stage, games_progress
 from ..report import plot_actions, plot_filmstrip
 from ..run_folder import Job
@@ -101,7 +101,7 @@ def _play_all(
             args.max_episode_steps,
             args.eval_batch_size,
             episode_log_dir=job.episode_logs("policy"),
-            max_pool_frames=screen_pool(args.agc_root, job.recipe.max_pool_frames),
+            max_pool_frames=job.max_pool_frames,
         ),
         job.logs / "eval.log",
         # Baselines still to play use the other core; when the cache serves them all, lerobot-eval

@@ -13,7 +13,7 @@ from pathlib import Path
 from dataset_tools.agc_layout import discard_trajectory, existing_ids
 
 from ...game.recorder import SUMMARY_FILE
-from ..commands import GAME, REPO_ID, bin_path, dataset_size, finish, run, screen_pool, spacing_args, start
+from ..commands import GAME, REPO_ID, bin_path, dataset_size, finish, run, spacing_args, start
 from ..console import Stage, bar_progress
 from ..recipes import Recipe
 from ..run_folder import Job
@@ -75,7 +75,7 @@ def convert_command(
 def _pool(job: Job) -> list[str]:
     """agc-record's screen pooling: the recipe's, or single frames where the policy acting was trained
     on an AGC release."""
-    return ["--max-pool-frames", str(screen_pool(job.args.agc_root, job.recipe.max_pool_frames))]
+    return ["--max-pool-frames", str(job.max_pool_frames)]
 
 
 def read_record_summary(log_text: str) -> dict:

@@ -11,7 +11,7 @@ from pathlib import Path
 from dataset_tools.agc_layout import existing_ids
 from dataset_tools.agc_overlap import max_common_prefix, repeated_screens
 
-from ..commands import GAME, dataset_size, score_stats, screen_pool, screens
+from ..commands import GAME, dataset_size, score_stats, screens
 from ..report import plot_curves, plot_scores, write_report
 from ..run_folder import Job
 from .record_stages import HELDOUT_PHASE, HELDOUT_SEED
@@ -27,7 +27,7 @@ def data_facts(job: Job, expert: dict) -> dict:
             f"AGC release at {job.args.agc_root}"
             if job.args.agc_root
             else f"agc-record: {job.recipe.episodes} expert episodes (seeds {job.args.record_seed}..), "
-            f"frameskip 4, sticky 0.25, {screens(job.recipe.max_pool_frames)}"
+            f"frameskip 4, sticky 0.25, {screens(job.max_pool_frames)}"
         ),
         "expert_episodes": expert["episodes"],
         "expert_mean_score": expert["mean_score"],
@@ -99,7 +99,7 @@ def report_stage(
         "heldout": heldout,
         "onpolicy": onpolicy,
         "protocol": "ALE MsPacman-v5 through `lerobot-eval --env.type=atari`: frameskip 4, sticky actions "
-        f"0.25, {screens(screen_pool(job.args.agc_root, job.recipe.max_pool_frames))}, episodes to game over (or the env's max_episode_steps); "
+        f"0.25, {screens(job.max_pool_frames)}, episodes to game over (or the env's max_episode_steps); "
         f"seeds {seeds[0]}..{seeds[-1]}, one per episode; random and expert agents use the same env and seeds",
         "scores": {
             "swinplus": score_stats(scores["policy"]),

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..commands import eval_command, eval_scores, finish, screen_pool, start
+from ..commands import eval_command, eval_scores, finish, start
 from ..console import Games, Stage, games_progress
 from ..run_folder import Job
 
@@ -57,7 +57,7 @@ def select_stage(job: Job, ckpts: list[Path]) -> dict:
                     args.max_episode_steps,
                     args.eval_batch_size,
                     episode_log_dir=games[k],
-                    max_pool_frames=screen_pool(args.agc_root, job.recipe.max_pool_frames),
+                    max_pool_frames=job.max_pool_frames,
                 ),
                 logs[k],
                 threads=threads,
