@@ -175,6 +175,10 @@ SCALES = {
         episodes=128,
         epochs=1.0,
         steps=16000,  # ~1.2 epochs of the ~216,000 frames; 72 min at the ~3.7 steps/s measured
+        # Not the default scale's three levers: with them (a noise-free recording pooled over two
+        # frames, 293,503 frames, and the hidden patch layer; lr 3e-4, the same 16,000 steps) one draw
+        # scored 1,762 against this recipe's 3,262, though its held-out accuracy rose from 0.782 to
+        # 0.804 (docs/quality.md row 51).
         policy_args=PLAYING_POLICY,
         noise=0.1,
         # With 64 episodes, a DAgger round (16 episodes, 2,500 steps, ~17 min) scored 2,745 after its
