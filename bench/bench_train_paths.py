@@ -17,6 +17,9 @@ differs:
 - `new`: every fast path (`recipes.fast_training_args("cpu")`: column reads, the compiled
   training step, bf16 autocast where the CPU has bf16 hardware). The main job takes the compiled
   step on a CPU without bf16 only for runs long enough to pay for its compilation;
+- `new_w0` (not in the default `--paths`): the new path with `--num_workers=0`, the samples read in
+  the main process between steps: whether the loader worker's decoding, running beside the step on
+  the same 2 cores, is what lerobot's `updt_s` adds over the step alone (the same batches);
 - `new_b64` (not in the default `--paths`): the new path at batch 64 for a quarter of the steps (the
   same samples): what a larger batch would buy, a recipe change that the main job has not adopted;
 - `new_ddp8` (not in the default `--paths`): the new path in two data-parallel processes
@@ -86,6 +89,8 @@ def start_path(path: str, root: Path, steps: int, log_freq: int, seed: int, tmp:
     )
     if base == "old":
         cmd = [SPAWN if arg in WORKER_CONTEXT else arg for arg in cmd]
+    if base == "new_w0":
+        cmd = ["--num_workers=0" if arg.startswith("--num_workers=") else arg for arg in cmd]
     log = tmp / "log.txt"
     with open(log, "w") as f:
         proc = subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT, text=True, env=env)
