@@ -53,6 +53,11 @@ def test_model_card_holds_the_figures() -> None:
     # Without figures there is no model-index, and the card says so.
     bare = make_model_card(cfg, "user/mspacman")
     assert bare.data.eval_results is None and "not evaluated yet" in bare.text
+    # Its command plays the screens it was trained on: the env's default, or the pooling it records.
+    assert "--env.max_pool_frames" not in card.text and "each screen the last of its frames" in card.text
+    pooled = make_model_card(SwinPlusConfig(max_pool_frames=2, action_names=["UP"]), "user/mspacman")
+    assert "--env.type=atari --env.max_pool_frames=2 " in pooled.text
+    assert "the pixel-wise max of its last 2 frames" in pooled.text
 
 
 @pytest.mark.slow

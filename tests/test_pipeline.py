@@ -38,13 +38,24 @@ def test_parse_train_log() -> None:
 def test_train_command_continues_from_a_checkpoint(tmp_path: Path) -> None:
     new = train_command(tmp_path / "d", tmp_path / "o", 5, 16, 1, 1, ("--policy.n_obs_steps=2",))
     assert "--policy.type=swinplus" in new and "--policy.n_obs_steps=2" in new
+    assert not any(a.startswith("--policy.max_pool_frames") for a in new)  # None: the config's default
+    pooled = train_command(tmp_path / "d", tmp_path / "o", 5, 16, 1, 1, max_pool_frames=2)
+    assert "--policy.max_pool_frames=2" in pooled
     assert not any(a.startswith("--dataset.eval_split") for a in new)
     more = train_command(
-        tmp_path / "d", tmp_path / "o", 5, 16, 1, 1, ("--policy.n_obs_steps=2",), init=tmp_path / "c"
+        tmp_path / "d",
+        tmp_path / "o",
+        5,
+        16,
+        1,
+        1,
+        ("--policy.n_obs_steps=2",),
+        init=tmp_path / "c",
+        max_pool_frames=2,
     )
     # Continuing keeps the checkpoint's own config and preprocessor: no type, no policy flags.
     assert f"--policy.path={tmp_path / 'c'}" in more and not any(a.startswith("--policy.type") for a in more)
-    assert "--policy.n_obs_steps=2" not in more
+    assert "--policy.n_obs_steps=2" not in more and "--policy.max_pool_frames=2" not in more
 
 
 def test_train_command_runs_data_parallel_under_accelerate(tmp_path: Path) -> None:
@@ -147,6 +158,8 @@ def test_main_job_tiny(tmp_path: Path) -> None:
     assert Path(cfg1["policy"]["pretrained_path"]) == round0
     assert info["checkpoint"] == "train/round1/checkpoints/last/pretrained_model"
     assert cfg1["policy"]["n_obs_steps"] == 2 and cfg1["policy"]["token_norm"] == "none"
+    # The shared checkpoint records its screens, and its card plays them (kept through the DAgger round).
+    assert cfg1["policy"]["max_pool_frames"] == 2
 
     assert set(info["scores"]) == {"swinplus", "random", "expert"}
     assert all(s["n"] == 2 for s in info["scores"].values())

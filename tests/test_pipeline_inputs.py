@@ -25,6 +25,8 @@ from lerobot_swinplus.jobs.pipeline.cli import main
         (["--select-episodes", "0"], "--select-episodes must be >= 1, got 0"),
         (["--candidates", "2", "--train-processes", "2"], "exclude `train_processes` > 1, got 2"),
         (["--episodes", "4", "--dagger-expert-episodes", "9"], "dagger_expert_episodes"),
+        (["--max-pool-frames", "0"], "--max-pool-frames must be in [1, frameskip=4], got 0"),
+        (["--max-pool-frames", "5"], "--max-pool-frames must be in [1, frameskip=4], got 5"),
         (["--resume", "--overwrite"], "--resume and --overwrite exclude each other"),
         (["--resume"], "nothing to resume"),
     ],
@@ -55,7 +57,26 @@ def test_agc_root_that_is_not_an_agc_release(tmp_path: Path) -> None:
     with pytest.raises(SystemExit) as e:
         main(["--output", str(tmp_path / "run"), "--agc-root", str(one)])
     assert "need >= 2 (one is held out)" in str(e.value.code)
+    two = make_agc_root(tmp_path / "two", n_traj=2, n_frames=4)
+    with pytest.raises(SystemExit) as e:
+        main(["--output", str(tmp_path / "run"), "--agc-root", str(two), "--max-pool-frames", "2"])
+    assert "--max-pool-frames 2: an AGC release's screens are single frames" in str(e.value.code)
     assert not (tmp_path / "run").exists()
+
+
+def test_max_pool_frames_overrides_the_scale(tmp_path: Path) -> None:
+    """`--max-pool-frames` replaces the scale's pooling in the recipe, and so in every recording and
+    game of the job (`Job.max_pool_frames`); without it the scale's stays."""
+    from lerobot_swinplus.jobs.pipeline.cli import parse_args, recipe_from
+    from lerobot_swinplus.jobs.recipes import SCALES
+    from lerobot_swinplus.jobs.run_folder import Job
+
+    for scale in ("default", "long"):
+        kept = parse_args(["--scale", scale])
+        assert recipe_from(kept).max_pool_frames == SCALES[scale].max_pool_frames
+        for pool in (1, 3):
+            args = parse_args(["--scale", scale, "--max-pool-frames", str(pool)])
+            assert Job(tmp_path, recipe_from(args), args).max_pool_frames == pool
 
 
 def test_output_that_cannot_be_written(tmp_path: Path) -> None:

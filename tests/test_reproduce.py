@@ -1,12 +1,18 @@
-"""`swinplus-table4`: the Table 4 summary, the claim checks and the reference rows (no training)."""
+"""`swinplus-table4`: the Table 4 summary, the claim checks, the reference rows, resuming and stopping."""
 
 from __future__ import annotations
 
 import json
+import os
 import shutil
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
+import psutil
 import pytest
 
 from lerobot_swinplus.jobs.table4 import cells as table4_cells
@@ -327,6 +333,49 @@ def test_an_interrupted_table_resumes_from_its_finished_cells(mspacman_dataset: 
         "swinplus/seed1/cell.json",
         "table4.json",
     ]
+
+
+@pytest.mark.slow
+def test_sigterm_stops_every_cell_and_starts_no_other(mspacman_dataset: Path, tmp_path: Path) -> None:
+    """SIGTERM while two cells train side by side: swinplus-table4 exits 130 with the resume command,
+    no lerobot-train of the run is left behind, the queued third cell never starts and no interrupted
+    cell is written as finished."""
+    out = tmp_path / "t4"
+    flags = [
+        *("--dataset.root", str(mspacman_dataset), "--output", str(out), "--backbones", "swinplus"),
+        # Enough steps that both cells are still training when SIGTERM comes.
+        *("--seeds", "1,2,3", "--steps", "2000", "--batch-size", "4", "--eval-episodes", "1"),
+        *("--max-episode-steps", "20", "--jobs", "2"),
+    ]
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled"}
+    cmd = [str(Path(sys.executable).parent / "swinplus-table4"), *flags]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    logs = [out / "swinplus" / f"seed{s}" / "logs" / "train.log" for s in (1, 2)]
+
+    def started() -> bool:
+        return all(log.exists() and "Creating dataset" in log.read_text() for log in logs)
+
+    deadline = time.monotonic() + 600
+    while not started():
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < deadline, "training never started"
+        time.sleep(0.5)
+    proc.send_signal(signal.SIGTERM)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stdout[-2000:] + stderr[-2000:]
+    assert f"continue with\n  swinplus-table4 {' '.join(flags)} --resume" in stderr
+
+    def left() -> list[psutil.Process]:
+        procs = psutil.process_iter(["cmdline"])
+        return [q for q in procs if f"--output_dir={out}" in " ".join(q.info["cmdline"] or [])]
+
+    # A killed lerobot-train's forked loader worker ends on its own a moment later (its watchdog).
+    deadline = time.monotonic() + 20
+    while left() and time.monotonic() < deadline:
+        time.sleep(0.5)
+    assert not left(), [q.info["cmdline"] for q in left()]
+    assert not (out / "swinplus" / "seed3" / "logs" / "train.log").exists()
+    assert not list(out.glob(f"swinplus/seed*/{table4_cells.CELL_FILE}"))
 
 
 def test_every_input_is_checked_before_the_output_is_touched(mspacman_dataset: Path, tmp_path: Path) -> None:

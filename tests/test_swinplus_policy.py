@@ -27,6 +27,7 @@ from lerobot_swinplus.policy.processor_swinplus import SwinPlusPreprocessorStep
         ({"inference_head": "best"}, "inference_head"),
         ({"depths": (3,)}, "depths"),
         ({"n_obs_steps": 0}, "n_obs_steps"),
+        ({"max_pool_frames": 0}, "max_pool_frames"),
         ({"n_obs_steps": 2, "backbone": "dt"}, "n_obs_steps"),
         ({"token_norm": "batch"}, "token_norm"),
         ({"scheduler": "step"}, "scheduler"),

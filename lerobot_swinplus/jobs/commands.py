@@ -97,18 +97,26 @@ def stage_env(threads: int | None = None) -> dict[str, str]:
 
 def start(cmd: list[str], log_file: Path, threads: int | None = None) -> subprocess.Popen:
     """Start a stage in the background, its output going to `log_file` (whose first line is the
-    command)."""
+    command). Once the job is stopping (`stop_all`), it starts nothing and raises KeyboardInterrupt: a
+    stage thread between two commands must not start one that nobody stops."""
     logger.debug("$ %s", " ".join(cmd))
-    with open(log_file, "w") as f:
-        f.write(f"$ {' '.join(cmd)}\n")
-        f.flush()
-        proc = subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT, text=True, env=stage_env(threads))
-    _LIVE.add(proc)
+    with _LIVE_LOCK:
+        if _STOPPING.is_set():
+            raise KeyboardInterrupt
+        with open(log_file, "w") as f:
+            f.write(f"$ {' '.join(cmd)}\n")
+            f.flush()
+            proc = subprocess.Popen(
+                cmd, stdout=f, stderr=subprocess.STDOUT, text=True, env=stage_env(threads)
+            )
+        _LIVE.add(proc)
     return proc
 
 
-# The stages running now, stopped by `stop_all` when the job is interrupted.
+# The stages running now, stopped by `stop_all` when the job is interrupted; the lock makes starting a
+# stage and stopping them all exclude each other.
 _LIVE: set[subprocess.Popen] = set()
+_LIVE_LOCK = threading.Lock()
 
 
 # Set once the job stops its stages: a stage that ends with an error after that was stopped, and
@@ -121,10 +129,11 @@ def stop_all(timeout: float = 30.0) -> None:
     The project's own scripts unwind on SIGTERM as on Ctrl-C (agc-record removes its unfinished
     episodes); lerobot's end. Not SIGINT: a job started in the background of a non-interactive shell
     (nohup, CI) inherits SIGINT ignored, and its lerobot-train then trained on to the end."""
-    _STOPPING.set()
-    for proc in list(_LIVE):
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGTERM)
+    with _LIVE_LOCK:
+        _STOPPING.set()
+        for proc in list(_LIVE):
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGTERM)
     for proc in list(_LIVE):
         try:
             proc.wait(timeout)
@@ -132,6 +141,12 @@ def stop_all(timeout: float = 30.0) -> None:
             proc.kill()
             proc.wait()
         _LIVE.discard(proc)
+
+
+def allow_starts() -> None:
+    """Undo `stop_all`'s hold on new stages, once every thread that ran the stopped ones has ended (a
+    process that goes on after a failed job, such as a test session, may run more)."""
+    _STOPPING.clear()
 
 
 def finish(proc: subprocess.Popen, log_file: Path) -> str:
@@ -192,13 +207,16 @@ def train_command(
     repo_id: str = REPO_ID,
     eval_split: float = 0.0,
     processes: int = 1,
+    max_pool_frames: int | None = None,
 ) -> list[str]:
     """`lerobot-train` on `dataset`: a new `--policy.type=swinplus` with `policy_args`, or, with `init`,
-    training continued from that checkpoint (`--policy.path`, its config and preprocessor kept). One
-    loader worker per process and one checkpoint at the end. With `processes` > 1 it runs under
-    `accelerate launch` (LeRobot's data-parallel path, gloo on the CPU; run it with one thread per
-    process), each process drawing `batch_size` samples per step."""
-    policy = [f"--policy.path={init}"] if init else ["--policy.type=swinplus", *policy_args]
+    training continued from that checkpoint (`--policy.path`, its config and preprocessor kept).
+    `max_pool_frames`, the dataset's screen pooling, goes into a new policy's config (None: the
+    config's default, the env's). One loader worker per process and one checkpoint at the end. With
+    `processes` > 1 it runs under `accelerate launch` (LeRobot's data-parallel path, gloo on the CPU;
+    run it with one thread per process), each process drawing `batch_size` samples per step."""
+    pool = [] if max_pool_frames is None else [f"--policy.max_pool_frames={max_pool_frames}"]
+    policy = [f"--policy.path={init}"] if init else ["--policy.type=swinplus", *pool, *policy_args]
     split = [f"--dataset.eval_split={eval_split}"] if eval_split else []
     return [
         *accelerate_launch(processes),

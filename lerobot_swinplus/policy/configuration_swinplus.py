@@ -27,7 +27,7 @@ COMPILE_MODES = ("default", "reduce-overhead", "max-autotune", "max-autotune-no-
 # The Preprocessor's background: the paper's per-pixel median, or the empty board (every pellet eaten).
 BACKGROUNDS = ("median", "empty")
 POSITIVE_INTS = ("vit_dim", "vit_heads", "dt_context", "dt_dim", "dt_heads", "dt_return_horizon")
-POSITIVE_INTS += ("background_frames", "n_obs_steps")
+POSITIVE_INTS += ("background_frames", "n_obs_steps", "max_pool_frames")
 
 
 def _pair(name: str, value: Any) -> tuple[int, int]:
@@ -81,6 +81,9 @@ class SwinPlusConfig(PreTrainedConfig):
         background: `median` (the paper's Background Configurator, which keeps the pellets uneaten in
             most frames) or `empty` (every pellet eaten). See `processor_swinplus.compute_background`.
         background_frames: frames sampled from the dataset to build the background image.
+        max_pool_frames: the screens it was trained on, each the pixel-wise max of a decision's last N
+            emulator frames (1: the last frame, as in an AGC release). Recorded, not applied: the env
+            pools (`--env.max_pool_frames`, which the model card's command passes).
         vit_dim, vit_heads: token width and attention heads of the `vit` backbone (its depth is
             `sum(depths)`, so it has as many blocks and heads as Swin+).
         dt_context: frames (and returns-to-go, previous actions) in the `dt` backbone's context.
@@ -155,6 +158,7 @@ class SwinPlusConfig(PreTrainedConfig):
     # Preprocessor.
     background: str = "median"
     background_frames: int = 512
+    max_pool_frames: int = 1
 
     # Comparison backbones (Table 4); the paper does not give their sizes.
     vit_dim: int = 64
@@ -244,13 +248,6 @@ class SwinPlusConfig(PreTrainedConfig):
             )
         if self.augment_shift and self.backbone == "dt":
             raise ValueError(f"`augment_shift`={self.augment_shift} is for the image backbones, not `dt`")
-        if self.reverse_margin < 0:
-            raise ValueError(f"`reverse_margin` must be >= 0, got {self.reverse_margin}")
-        if self.reverse_margin and self.action_selection != "argmax":
-            raise ValueError(
-                f"`reverse_margin`={self.reverse_margin} needs `action_selection`='argmax', got "
-                f"{self.action_selection!r}"
-            )
         if self.dt_return_scale <= 0:
             raise ValueError(f"`dt_return_scale` must be > 0, got {self.dt_return_scale}")
         for stage in range(1, len(self.embed_dims)):
@@ -260,9 +257,14 @@ class SwinPlusConfig(PreTrainedConfig):
                     f"`embed_dims[{stage}]` must be 4 x embed_dims[{stage - 1}] (patch merging), got "
                     f"{self.embed_dims!r}"
                 )
-        for name in ("patch_stem", "patch_hidden", "action_lead"):
+        for name in ("patch_stem", "patch_hidden", "action_lead", "reverse_margin"):
             if getattr(self, name) < 0:
                 raise ValueError(f"`{name}` must be >= 0, got {getattr(self, name)}")
+        if self.reverse_margin and self.action_selection != "argmax":
+            raise ValueError(
+                f"`reverse_margin`={self.reverse_margin} needs `action_selection`='argmax', got "
+                f"{self.action_selection!r}"
+            )
         if (self.patch_stem or self.patch_hidden) and self.backbone != "swinplus":
             raise ValueError(f"`patch_stem`, `patch_hidden` need backbone `swinplus`, got {self.backbone!r}")
         for name in ("dropout", "ema_decay", "scheduler_warmup"):
@@ -282,15 +284,12 @@ class SwinPlusConfig(PreTrainedConfig):
             raise ValueError(
                 f"`inference_head`={self.inference_head} but the model has {self.num_block_outputs} heads"
             )
-        if self.backbone == "dt" and self.action_lead:
-            raise ValueError(
-                f"`action_lead`={self.action_lead} with backbone `dt`: its context holds the past actions"
-            )
-        if self.backbone == "dt" and self.n_obs_steps != 1:
-            raise ValueError(
-                f"`n_obs_steps`={self.n_obs_steps} with backbone `dt`: the Decision Transformer reads "
-                "its own context of `dt_context` frames; leave n_obs_steps at 1"
-            )
+        for name, plain in (("action_lead", 0), ("n_obs_steps", 1)):
+            if self.backbone == "dt" and getattr(self, name) != plain:
+                raise ValueError(
+                    f"`{name}`={getattr(self, name)} with backbone `dt`: the Decision Transformer reads its "
+                    f"own context of `dt_context` past frames and actions; leave it at {plain}"
+                )
 
     # ---- derived quantities -------------------------------------------------------------------
     @property

@@ -72,6 +72,10 @@ def make_model_card(
         eval_results=evals or None,
     )
     rows = "\n".join(f"| {k} | {v} |" for k, v in figures.items()) or "| (not evaluated yet) | |"
+    pool = config.max_pool_frames
+    # The env must show the screens the policy was trained on; 1 is the atari env's default.
+    pool_flag = "" if pool == 1 else f" --env.max_pool_frames={pool}"
+    screens = "the last of its frames" if pool == 1 else f"the pixel-wise max of its last {pool} frames"
     text = f"""---
 {data.to_yaml()}
 ---
@@ -82,7 +86,7 @@ A LeRobot policy (`--policy.type=swinplus --policy.backbone={config.backbone}`) 
 images: the paper's Preprocessor (background removal, resize, normalisation), {BACKBONE_TEXT[config.backbone]},
 and the Action model (one head per block, weighted cross-entropy). Paper: {PAPER}.
 
-Trained on `{dataset_repo_id}`; actions: {", ".join(config.action_names)}.
+Trained on `{dataset_repo_id}`, each screen {screens}; actions: {", ".join(config.action_names)}.
 
 ## Evaluation (measured, {env_name})
 
@@ -94,7 +98,7 @@ Trained on `{dataset_repo_id}`; actions: {", ".join(config.action_names)}.
 
 ```bash
 pip install lerobot_policy_swinplus
-lerobot-eval --policy.path=<this folder or repo> --env.type=atari --eval.n_episodes=30 --eval.batch_size=1
+lerobot-eval --policy.path=<this folder or repo> --env.type=atari{pool_flag} --eval.n_episodes=30 --eval.batch_size=1
 ```
 
 The folder holds only JSON, safetensors and this card: `config.json`, `model.safetensors`, the

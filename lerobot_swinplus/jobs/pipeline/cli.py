@@ -43,6 +43,7 @@ from pathlib import Path
 
 from dataset_tools.cli_signals import signals_raise_keyboard_interrupt
 
+from ...game.atari_env import DEFAULT_FRAMESKIP
 from ..commands import agc_release_problem, stop_all
 from ..console import Stage, shown
 from ..recipes import SCALES, Recipe, merge_policy_args
@@ -103,6 +104,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--record-seed", type=int, default=0)
     p.add_argument("--train-seed", type=int, default=1000)
     p.add_argument("--noise", type=float, help="exploration noise while recording (overrides the scale)")
+    p.add_argument(
+        "--max-pool-frames",
+        type=int,
+        help="each screen the pixel-wise max of a decision's last N emulator frames, in the recording and "
+        f"in every game (1..{DEFAULT_FRAMESKIP}; overrides the scale's; an AGC release's screens are single "
+        "frames, so --agc-root takes only 1)",
+    )
     p.add_argument("--noop-max", type=int, help="agc-record's longest no-op start (0: no diverse starts)")
     p.add_argument(
         "--keep-frozen", action="store_true", help="label frozen boards with the held press (an ablation)"
@@ -145,6 +153,7 @@ def recipe_from(args: argparse.Namespace) -> Recipe:
         "dagger_steps": args.dagger_steps,
         "dagger_expert_episodes": args.dagger_expert_episodes,
         "noise": args.noise,
+        "max_pool_frames": args.max_pool_frames,
         "noop_max": args.noop_max,
         "keep_frozen": args.keep_frozen or None,
         "onpolicy_episodes": args.onpolicy_episodes,
@@ -189,11 +198,18 @@ def check_args(args: argparse.Namespace) -> None:
         raise _fail(f"--epochs must be > 0, got {args.epochs}")
     if args.noise is not None and not 0.0 <= args.noise <= 1.0:
         raise _fail(f"--noise must be in [0, 1], got {args.noise}")
+    pool = args.max_pool_frames
+    if pool is not None and not 1 <= pool <= DEFAULT_FRAMESKIP:
+        raise _fail(f"--max-pool-frames must be in [1, frameskip={DEFAULT_FRAMESKIP}], got {pool}")
     if args.resume and args.overwrite:
         raise _fail("--resume and --overwrite exclude each other")
     if args.agc_root:
         if args.dagger_rounds:
             raise _fail("--dagger-rounds needs recorded demonstrations, not --agc-root")
+        if pool not in (None, 1):
+            raise _fail(
+                f"--max-pool-frames {pool}: an AGC release's screens are single frames (--agc-root takes 1)"
+            )
         if problem := agc_release_problem(args.agc_root):
             raise _fail(problem)
     out = args.output.resolve()
@@ -279,10 +295,6 @@ def main(argv: list[str] | None = None) -> None:
         raise SystemExit(130) from None
     print(score_table(path.read_text()))
     print(f"report: {shown(path)} ({job.timings['total_s'] / 60:.1f} min)")
-
-
-if __name__ == "__main__":
-    main()
 
 
 if __name__ == "__main__":

@@ -14,7 +14,16 @@ from lerobot.datasets import LeRobotDatasetMetadata
 
 from dataset_tools.agc_layout import existing_ids
 
-from ..commands import GAME, REPO_ID, checkpoint_of, parse_train_log, run, stop_all, train_command
+from ..commands import (
+    GAME,
+    REPO_ID,
+    allow_starts,
+    checkpoint_of,
+    parse_train_log,
+    run,
+    stop_all,
+    train_command,
+)
 from ..console import Stage, bar_progress, train_progress
 from ..recipes import fast_training_args, merge_policy_args, steps_for
 from ..run_folder import Job
@@ -64,6 +73,7 @@ def train_stage(
                 init=init,
                 eval_split=eval_split,
                 processes=job.recipe.train_processes,
+                max_pool_frames=job.max_pool_frames,
             ),
             log,
             threads=threads,
@@ -105,6 +115,7 @@ def candidates_stage(job: Job, steps: int, split: float) -> Path:
         raise
     finally:
         pool.shutdown(wait=True)
+        allow_starts()
     row = job.round(0)
     # Side by side, round 0 lasts as long as its slowest candidate (each one's time is in job.json, so
     # a resumed job keeps those of the candidates trained before the interruption).

@@ -1,7 +1,8 @@
 """One Table 4 cell: lerobot-train for a (backbone, training seed) pair, the held-out accuracy of its
 checkpoint, its games under lerobot-eval and a model card with those figures; and the reference agents'
-scores on the same game seeds. Each cell runs real console scripts (`jobs/commands.py`) and keeps
-its result in `<output>/<backbone>/seed<S>/cell.json`, which is how `--resume` skips it."""
+scores on the same game seeds; and the cells of a table side by side (`run_cells`). Each cell runs
+real console scripts (`jobs/commands.py`) and keeps its result in `<output>/<backbone>/seed<S>/cell.json`,
+which is how `--resume` skips it."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ import logging
 import shutil
 import sys
 import time
+from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +22,7 @@ import pandas as pd
 from ...policy.model_card import write_model_card
 from ..commands import (
     BASELINE_WORKERS,
+    allow_starts,
     baseline_scores,
     eval_command,
     eval_scores,
@@ -27,6 +30,7 @@ from ..commands import (
     run,
     score_stats,
     screen_pool,
+    stop_all,
     train_command,
 )
 from ..console import Stage, bar_progress, shown, train_progress
@@ -124,6 +128,12 @@ def record(args: argparse.Namespace, relative: str, obj: dict) -> None:
         write_json_atomic(copy, obj)
 
 
+def games_pool(args: argparse.Namespace) -> int | None:
+    """Every game's `--env.max_pool_frames`: an explicit `--max-pool-frames` (it wins over an AGC root),
+    else `commands.screen_pool`'s (1 for an AGC release; None, the env's default, for a recording)."""
+    return args.max_pool_frames or screen_pool(args.agc_root)
+
+
 def cell_flags(args: argparse.Namespace, row: str) -> tuple[str, ...]:
     """The `--policy.*` flags a row's cells train with: policy_args, then the row's `--row-flags`."""
     return policy_args(args.policy_recipe, row) + args.row_extra.get(row, ())
@@ -215,6 +225,7 @@ def train_one(
                 flags,
                 repo_id=args.repo_id,
                 eval_split=EVAL_SPLIT,
+                max_pool_frames=games_pool(args),
             ),
             logs / "train.log",
             threads=1,
@@ -245,7 +256,7 @@ def train_one(
                 len(game_seeds),
                 game_seeds[0],
                 args.max_episode_steps,
-                max_pool_frames=args.max_pool_frames or screen_pool(args.agc_root),
+                max_pool_frames=games_pool(args),
             ),
             logs / "eval.log",
             threads=1,
@@ -341,3 +352,44 @@ def reference_expert(report: Path | None, seeds: list[int]) -> list[float] | Non
             f"no expert score for seed(s) {missing} (it has seeds {min(by_seed)}..{max(by_seed)})"
         )
     return [float(by_seed[s]) for s in seeds]
+
+
+def run_cells(
+    args: argparse.Namespace,
+    jobs: list[tuple[str, int]],
+    steps: int,
+    per_seed: dict[int, list[int]],
+    dataset: str,
+    game_seeds: list[int],
+) -> tuple[list[dict], list[float], list[float]]:
+    """Every (backbone, seed) cell, `args.jobs` side by side, and the reference agents' scores on
+    `game_seeds`: (cells, random, expert). On an error or an interruption the running cells'
+    lerobot-train and lerobot-eval are stopped and the queued cells never start, so that nothing of
+    the run outlives it (its finished cells stay for `--resume`)."""
+    pool = ThreadPoolExecutor(max_workers=args.jobs, thread_name_prefix="cell")
+    try:
+        futures = [pool.submit(train_one, args, b, s, steps, per_seed[s], dataset) for b, s in jobs]
+        # The reference agents play on this thread meanwhile (they are light next to training).
+        random_scores, expert_scores = reference_scores(args, game_seeds)
+        # Waited on in slices: a wait without a timeout would hold off SIGTERM's KeyboardInterrupt in
+        # this (the main) thread until every cell had finished.
+        while not all(f.done() for f in futures):
+            wait(futures, timeout=0.5, return_when=FIRST_EXCEPTION)
+            if failed := next((f for f in futures if f.done() and f.exception()), None):
+                raise failed.exception()
+        cells = [f.result() for f in futures]
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        stop_all()
+        raise
+    finally:
+        pool.shutdown(wait=True)
+        allow_starts()
+    return cells, random_scores, expert_scores
+
+
+def resume_command(argv: list[str]) -> str:
+    """The command that continues an interrupted run: the same flags with `--resume`."""
+    return " ".join(
+        ["swinplus-table4", *(a for a in argv if a not in ("--overwrite", "--resume")), "--resume"]
+    )

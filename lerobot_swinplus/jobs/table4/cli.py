@@ -31,12 +31,14 @@ import math
 import os
 import platform
 import shutil
+import signal
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from lerobot.datasets import LeRobotDatasetMetadata
+
+from dataset_tools.cli_signals import signals_raise_keyboard_interrupt
 
 from ..commands import (
     GAME,
@@ -45,7 +47,6 @@ from ..commands import (
     bin_path,
     run,
     score_stats,
-    screen_pool,
     screens,
     spacing_args,
 )
@@ -62,13 +63,14 @@ from .cells import (
     ROWS,
     cell_game_seeds,
     dataset_fingerprint,
+    games_pool,
     job_order,
     kept_cell_problems,
     record,
     reference_expert,
-    reference_scores,
     repeat_fraction,
-    train_one,
+    resume_command,
+    run_cells,
 )
 from .results import render
 
@@ -285,12 +287,18 @@ def main(argv: list[str] | None = None) -> None:
         steps = args.steps or SCALES["default"].steps
     game_seeds = sorted({g for gs in per_seed.values() for g in gs})
 
-    jobs = job_order(backbones, seeds)
-    with ThreadPoolExecutor(max_workers=args.jobs) as pool:
-        futures = [pool.submit(train_one, args, b, s, steps, per_seed[s], dataset) for b, s in jobs]
-        # The reference agents play on this thread meanwhile (they are light next to training).
-        random_scores, expert_scores = reference_scores(args, game_seeds)
-        cells = [f.result() for f in futures]
+    try:
+        with signals_raise_keyboard_interrupt(signal.SIGTERM):
+            cells, random_scores, expert_scores = run_cells(
+                args, job_order(backbones, seeds), steps, per_seed, dataset, game_seeds
+            )
+    except KeyboardInterrupt:
+        print(
+            f"interrupted: the finished cells are kept in {shown(args.output)}; continue with\n  "
+            f"{resume_command(sys.argv[1:] if argv is None else argv)}",
+            file=sys.stderr,
+        )
+        raise SystemExit(130) from None
     cells.sort(key=lambda c: (seeds.index(c["seed"]), backbones.index(c["backbone"])))
 
     info = {
@@ -307,7 +315,7 @@ def main(argv: list[str] | None = None) -> None:
         "seeds": seeds,
         "episodes_per_ckpt": args.eval_episodes,
         "protocol": "ALE MsPacman-v5 through `lerobot-eval --env.type=atari` (frameskip 4, sticky actions "
-        f"0.25, {screens(args.max_pool_frames or screen_pool(args.agc_root))}, to game over), game seeds {game_seeds[0]}..{game_seeds[-1]} for every backbone and agent"
+        f"0.25, {screens(games_pool(args))}, to game over), game seeds {game_seeds[0]}..{game_seeds[-1]} for every backbone and agent"
         + (
             f" (training seed i's checkpoint plays the i-th block of {args.eval_episodes})"
             if args.game_seeds == "spread" and len(seeds) > 1
