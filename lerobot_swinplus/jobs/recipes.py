@@ -156,7 +156,8 @@ SCALES = {
         # layer (`--policy.patch_hidden=128`, +103 +- 175 over eight paired seeds, rows 47-47g), no
         # exploration noise while recording (+250 +- 170 over six, rows 22-26c) and screens pooled over
         # two frames (+136 +- 101 over six, rows 48-48e). Together they scored +532 +- 148 over four
-        # paired seeds, each seed higher (rows 49-49c); +539 +- 190 over six (rows 49d, 49e).
+        # paired seeds, each seed higher (rows 49-49c); +539 +- 190 over six (rows 49d, 49e). Under the
+        # other two, noise 0.1 scored -171 +- 182 against noise 0 over the same six (rows 52-52e).
         policy_args=PLAYING_POLICY + DEFAULT_LR + ("--policy.patch_hidden=128",),
         noise=0.0,
         max_pool_frames=2,
