@@ -4,17 +4,26 @@
 from __future__ import annotations
 
 import json
+import operator
 import os
-import signal
 import subprocess
 import sys
-import time
+import threading
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-import psutil
 import pytest
+from stop_fixtures import assert_no_training_left, sigterm_once_training
 
-from lerobot_swinplus.jobs.commands import parse_train_log, train_command
+from lerobot_swinplus.jobs.commands import (
+    finish,
+    gather,
+    parse_train_log,
+    resume_command,
+    side_by_side,
+    start,
+    train_command,
+)
 from lerobot_swinplus.jobs.pipeline.record_stages import round_trajectories
 from lerobot_swinplus.jobs.recipes import SCALES, Recipe, steps_for
 
@@ -65,6 +74,38 @@ def test_train_command_runs_data_parallel_under_accelerate(tmp_path: Path) -> No
     assert Path(two[0]).name == "accelerate" and two[1] == "launch" and "--num_processes=2" in two
     # The same lerobot-train command follows the launcher's own flags, unchanged.
     assert two[two.index(one[0]) :] == one
+
+
+def test_gather_raises_a_failure_while_the_other_stages_run() -> None:
+    release = threading.Event()
+    with ThreadPoolExecutor(2) as pool:
+        running = pool.submit(release.wait, 60)
+        failing = pool.submit(operator.truediv, 1, 0)
+        with pytest.raises(ZeroDivisionError):
+            gather([running, failing])
+        assert not running.done()
+        release.set()
+        assert gather([running, pool.submit(int, "7")]) == [True, 7]
+
+
+def test_side_by_side_cancels_the_queued_stages_and_allows_starts_after(tmp_path: Path) -> None:
+    """An error in the block: the stage queued behind a running one never starts, and once every
+    thread has ended, stages may start again (`stop_all` had held them)."""
+    release = threading.Event()
+    threading.Timer(2.0, release.set).start()  # lets the running stage end after the error
+    with pytest.raises(RuntimeError, match="a stage failed"), side_by_side(1, "t") as pool:
+        pool.submit(release.wait, 60)
+        queued = pool.submit(int, "1")
+        raise RuntimeError("a stage failed")
+    assert queued.cancelled()
+    log = tmp_path / "ok.log"
+    assert finish(start([sys.executable, "-c", "print('ran')"], log), log).endswith("ran\n")
+
+
+def test_resume_command_replaces_overwrite() -> None:
+    argv = ["--output", "runs/x", "--overwrite", "--steps", "5"]
+    assert resume_command("swinplus-table4", argv) == "swinplus-table4 --output runs/x --steps 5 --resume"
+    assert resume_command("swinplus-pipeline", [*argv, "--resume"]).count("--resume") == 1
 
 
 def test_recipes_validate() -> None:
@@ -233,35 +274,14 @@ def test_an_interrupted_job_resumes_after_its_last_completed_stage(tmp_path: Pat
     )
     env = {**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled"}
     cmd = [str(BIN / "swinplus-pipeline"), *flags]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     logs = [out / "logs" / "train_round0.log"]
     if candidates > 1:
         logs = [out / "logs" / f"train_round0_c{k}.log" for k in range(candidates)]
-
-    def started() -> bool:
-        return all(log.exists() and "Creating dataset" in log.read_text() for log in logs)
-
-    deadline = time.monotonic() + 600
-    while not started():
-        assert proc.poll() is None, proc.communicate()
-        assert time.monotonic() < deadline, "training never started"
-        time.sleep(0.5)
-    proc.send_signal(signal.SIGTERM)
-    stdout, stderr = proc.communicate(timeout=120)
-    assert proc.returncode == 130, stdout[-2000:] + stderr[-2000:]
+    rc, stdout, stderr = sigterm_once_training(cmd, logs, env)
+    assert rc == 130, stdout[-2000:] + stderr[-2000:]
     assert f"continue with\n  swinplus-pipeline {' '.join(flags)} --resume" in stderr
     assert all(f"! {name} interrupted" in stdout for name in names), stdout[-2000:]
-
-    # No lerobot-train of the run is left behind (psutil comes with accelerate, a lerobot dependency).
-    def left() -> list[psutil.Process]:
-        procs = psutil.process_iter(["cmdline"])
-        return [q for q in procs if f"--output_dir={out}" in " ".join(q.info["cmdline"] or [])]
-
-    # A killed lerobot-train's forked loader worker ends on its own a moment later (its watchdog).
-    deadline = time.monotonic() + 20
-    while left() and time.monotonic() < deadline:
-        time.sleep(0.5)
-    assert not left(), [q.info["cmdline"] for q in left()]
+    assert_no_training_left(out)
     state = json.loads((out / "job.json").read_text())
     assert list(state["done"]) == ["record", "convert_heldout", "convert_round0"]
     kept = [

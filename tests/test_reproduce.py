@@ -5,15 +5,12 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import signal
-import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
-import psutil
 import pytest
+from stop_fixtures import assert_no_training_left, sigterm_once_training
 
 from lerobot_swinplus.jobs.table4 import cells as table4_cells
 from lerobot_swinplus.jobs.table4 import claims, cli, results
@@ -349,31 +346,11 @@ def test_sigterm_stops_every_cell_and_starts_no_other(mspacman_dataset: Path, tm
     ]
     env = {**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled"}
     cmd = [str(Path(sys.executable).parent / "swinplus-table4"), *flags]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     logs = [out / "swinplus" / f"seed{s}" / "logs" / "train.log" for s in (1, 2)]
-
-    def started() -> bool:
-        return all(log.exists() and "Creating dataset" in log.read_text() for log in logs)
-
-    deadline = time.monotonic() + 600
-    while not started():
-        assert proc.poll() is None, proc.communicate()
-        assert time.monotonic() < deadline, "training never started"
-        time.sleep(0.5)
-    proc.send_signal(signal.SIGTERM)
-    stdout, stderr = proc.communicate(timeout=120)
-    assert proc.returncode == 130, stdout[-2000:] + stderr[-2000:]
+    rc, stdout, stderr = sigterm_once_training(cmd, logs, env)
+    assert rc == 130, stdout[-2000:] + stderr[-2000:]
     assert f"continue with\n  swinplus-table4 {' '.join(flags)} --resume" in stderr
-
-    def left() -> list[psutil.Process]:
-        procs = psutil.process_iter(["cmdline"])
-        return [q for q in procs if f"--output_dir={out}" in " ".join(q.info["cmdline"] or [])]
-
-    # A killed lerobot-train's forked loader worker ends on its own a moment later (its watchdog).
-    deadline = time.monotonic() + 20
-    while left() and time.monotonic() < deadline:
-        time.sleep(0.5)
-    assert not left(), [q.info["cmdline"] for q in left()]
+    assert_no_training_left(out)
     assert not (out / "swinplus" / "seed3" / "logs" / "train.log").exists()
     assert not list(out.glob(f"swinplus/seed*/{table4_cells.CELL_FILE}"))
 

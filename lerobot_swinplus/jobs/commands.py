@@ -16,7 +16,9 @@ import signal
 import subprocess
 import sys
 import threading
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Iterator
+from concurrent.futures import FIRST_EXCEPTION, Future, ProcessPoolExecutor, ThreadPoolExecutor, wait
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -147,6 +149,41 @@ def allow_starts() -> None:
     """Undo `stop_all`'s hold on new stages, once every thread that ran the stopped ones has ended (a
     process that goes on after a failed job, such as a test session, may run more)."""
     _STOPPING.clear()
+
+
+@contextmanager
+def side_by_side(workers: int, name: str) -> Iterator[ThreadPoolExecutor]:
+    """A thread pool for stages that run side by side (Table 4's cells, a job's candidates). When the
+    block ends in an error or an interruption, the queued stages never start and the running ones'
+    commands are stopped (`stop_all`), so that nothing of the job outlives it; on leaving, every
+    thread has ended and stages may start again (`allow_starts`)."""
+    pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix=name)
+    try:
+        yield pool
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        stop_all()
+        raise
+    finally:
+        pool.shutdown(wait=True)
+        allow_starts()
+
+
+def gather[T](futures: list[Future[T]]) -> list[T]:
+    """The futures' results in order, raising the first failure as soon as it happens rather than
+    after the others have finished. Waited on in slices: a wait without a timeout would hold off
+    SIGTERM's KeyboardInterrupt in the main thread until every future had finished."""
+    while not all(f.done() for f in futures):
+        wait(futures, timeout=0.5, return_when=FIRST_EXCEPTION)
+        if failed := next((f for f in futures if f.done() and f.exception()), None):
+            raise failed.exception()
+    return [f.result() for f in futures]
+
+
+def resume_command(program: str, argv: list[str]) -> str:
+    """The command that continues an interrupted `program` run: the same flags with `--resume` in
+    place of any `--overwrite`."""
+    return " ".join([program, *(a for a in argv if a not in ("--overwrite", "--resume")), "--resume"])
 
 
 def finish(proc: subprocess.Popen, log_file: Path) -> str:

@@ -44,7 +44,7 @@ from pathlib import Path
 from dataset_tools.cli_signals import signals_raise_keyboard_interrupt
 
 from ...game.atari_env import DEFAULT_FRAMESKIP
-from ..commands import agc_release_problem, stop_all
+from ..commands import agc_release_problem, resume_command, stop_all
 from ..console import Stage, shown
 from ..recipes import SCALES, Recipe, merge_policy_args
 from ..run_folder import STATE_FILE, Job, changed_flags, flag_values
@@ -271,12 +271,6 @@ def run_job(job: Job, command: str) -> Path:
     return path
 
 
-def resume_command(argv: list[str]) -> str:
-    return " ".join(
-        ["swinplus-pipeline", *(a for a in argv if a not in ("--overwrite", "--resume")), "--resume"]
-    )
-
-
 def main(argv: list[str] | None = None) -> None:
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parse_args(argv)
@@ -289,7 +283,7 @@ def main(argv: list[str] | None = None) -> None:
         stop_all()
         print(
             f"interrupted: the completed stages ({', '.join(job.done) or 'none'}) are kept in {shown(job.out)}; "
-            f"continue with\n  {resume_command(argv)}",
+            f"continue with\n  {resume_command('swinplus-pipeline', argv)}",
             file=sys.stderr,
         )
         raise SystemExit(130) from None

@@ -7,7 +7,6 @@ from __future__ import annotations
 import json
 import sys
 import time
-from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
 from pathlib import Path
 
 from lerobot.datasets import LeRobotDatasetMetadata
@@ -17,11 +16,11 @@ from dataset_tools.agc_layout import existing_ids
 from ..commands import (
     GAME,
     REPO_ID,
-    allow_starts,
     checkpoint_of,
+    gather,
     parse_train_log,
     run,
-    stop_all,
+    side_by_side,
     train_command,
 )
 from ..console import Stage, bar_progress, train_progress
@@ -100,22 +99,8 @@ def candidates_stage(job: Job, steps: int, split: float) -> Path:
     curves become the kept one's."""
     n = job.recipe.candidates
     t0 = time.perf_counter()
-    pool = ThreadPoolExecutor(n, thread_name_prefix="candidate")
-    try:
-        futures = [pool.submit(train_stage, job, 0, steps, None, split, k) for k in range(n)]
-        # Waited on in slices: a wait without a timeout would hold off SIGTERM's KeyboardInterrupt in
-        # this (the main) thread until every candidate had finished.
-        while not all(f.done() for f in futures):
-            wait(futures, timeout=0.5, return_when=FIRST_EXCEPTION)
-            if failed := next((f for f in futures if f.done() and f.exception()), None):
-                raise failed.exception()
-        ckpts = [f.result() for f in futures]
-    except BaseException:
-        stop_all()  # a candidate failed or the job was interrupted: the others' lerobot-train stop too
-        raise
-    finally:
-        pool.shutdown(wait=True)
-        allow_starts()
+    with side_by_side(n, "candidate") as pool:
+        ckpts = gather([pool.submit(train_stage, job, 0, steps, None, split, k) for k in range(n)])
     row = job.round(0)
     # Side by side, round 0 lasts as long as its slowest candidate (each one's time is in job.json, so
     # a resumed job keeps those of the candidates trained before the interruption).

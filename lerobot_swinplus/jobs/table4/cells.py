@@ -13,7 +13,6 @@ import logging
 import shutil
 import sys
 import time
-from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
 from pathlib import Path
 
 import numpy as np
@@ -22,15 +21,15 @@ import pandas as pd
 from ...policy.model_card import write_model_card
 from ..commands import (
     BASELINE_WORKERS,
-    allow_starts,
     baseline_scores,
     eval_command,
     eval_scores,
+    gather,
     parse_train_log,
     run,
     score_stats,
     screen_pool,
-    stop_all,
+    side_by_side,
     train_command,
 )
 from ..console import Stage, bar_progress, shown, train_progress
@@ -366,30 +365,9 @@ def run_cells(
     `game_seeds`: (cells, random, expert). On an error or an interruption the running cells'
     lerobot-train and lerobot-eval are stopped and the queued cells never start, so that nothing of
     the run outlives it (its finished cells stay for `--resume`)."""
-    pool = ThreadPoolExecutor(max_workers=args.jobs, thread_name_prefix="cell")
-    try:
+    with side_by_side(args.jobs, "cell") as pool:
         futures = [pool.submit(train_one, args, b, s, steps, per_seed[s], dataset) for b, s in jobs]
         # The reference agents play on this thread meanwhile (they are light next to training).
         random_scores, expert_scores = reference_scores(args, game_seeds)
-        # Waited on in slices: a wait without a timeout would hold off SIGTERM's KeyboardInterrupt in
-        # this (the main) thread until every cell had finished.
-        while not all(f.done() for f in futures):
-            wait(futures, timeout=0.5, return_when=FIRST_EXCEPTION)
-            if failed := next((f for f in futures if f.done() and f.exception()), None):
-                raise failed.exception()
-        cells = [f.result() for f in futures]
-    except BaseException:
-        pool.shutdown(wait=False, cancel_futures=True)
-        stop_all()
-        raise
-    finally:
-        pool.shutdown(wait=True)
-        allow_starts()
+        cells = gather(futures)
     return cells, random_scores, expert_scores
-
-
-def resume_command(argv: list[str]) -> str:
-    """The command that continues an interrupted run: the same flags with `--resume`."""
-    return " ".join(
-        ["swinplus-table4", *(a for a in argv if a not in ("--overwrite", "--resume")), "--resume"]
-    )

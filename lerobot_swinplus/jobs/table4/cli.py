@@ -45,6 +45,7 @@ from ..commands import (
     REPO_ID,
     agc_release_problem,
     bin_path,
+    resume_command,
     run,
     score_stats,
     screens,
@@ -69,7 +70,6 @@ from .cells import (
     record,
     reference_expert,
     repeat_fraction,
-    resume_command,
     run_cells,
 )
 from .results import render
@@ -295,7 +295,7 @@ def main(argv: list[str] | None = None) -> None:
     except KeyboardInterrupt:
         print(
             f"interrupted: the finished cells are kept in {shown(args.output)}; continue with\n  "
-            f"{resume_command(sys.argv[1:] if argv is None else argv)}",
+            f"{resume_command('swinplus-table4', sys.argv[1:] if argv is None else argv)}",
             file=sys.stderr,
         )
         raise SystemExit(130) from None
