@@ -237,3 +237,37 @@ def test_int8_heads_follow_the_fp32_weights_and_leave_the_checkpoint_alone() -> 
     moved_again = step()
     assert float((moved_again - moved).abs().max()) > 0.05 * float(moved.abs().max())
     close(logits(fast), moved_again)  # compiled: the policy refreshes the copies before the call
+
+
+@pytest.mark.parametrize("backbone", ["swinplus", "vit"])
+def test_an_early_inference_head_runs_no_later_block(backbone: str) -> None:
+    """With `inference_head` one of the early heads, `select_action` runs only the blocks up to that
+    head's and gives exactly the logits of the full forward's head."""
+    torch.manual_seed(0)
+    extra = dict(SMALL) if backbone == "swinplus" else {"input_size": SMALL["input_size"], "vit_dim": 16}
+    full = SwinPlusPolicy(make_config(backbone, **extra, dropout=0.0)).eval()
+    blocks = full.model.backbone.stages if backbone == "swinplus" else [full.model.backbone.blocks]
+    ran: list[int] = []
+    for k, block in enumerate(b for stage in blocks for b in stage):
+        block.register_forward_hook(lambda *_, k=k: ran.append(k))
+    heads = full.config.num_block_outputs
+    frames = _batch(3, full.config)["observation.image"]
+    for choice, used in [
+        ("first", 1),
+        ("1", 2),
+        (str(heads - 2), heads - 1),
+        ("last", heads),
+        ("mean", heads),
+    ]:
+        full.config.inference_head = choice
+        full.reset()
+        ran.clear()
+        with torch.inference_mode():
+            for t in range(full.config.n_obs_steps):
+                got = full.action_logits({"observation.image": frames[:, t]})
+            run = sorted(set(ran))
+            want = combine_heads(
+                full.model(frames.unbind(1) if full.config.n_obs_steps > 1 else frames[:, 0]), choice
+            )
+        assert torch.equal(got, want), choice
+        assert run == list(range(used)), (choice, run)

@@ -28,6 +28,16 @@ def combine_heads(logits: list[Tensor], choice: str) -> Tensor:
     return logits[int(choice)]
 
 
+def heads_used(choice: str, heads: int) -> int | None:
+    """How many of the first heads `combine_heads(…, choice)` reads from, when it reads one early
+    head (so the blocks after it need not run); None when it needs the last block."""
+    if choice == "first":
+        return 1
+    if choice.isdigit() and int(choice) < heads - 1:
+        return int(choice) + 1
+    return None
+
+
 def opposite_classes(names: Sequence[str]) -> Tensor:
     """`(K,)` int64: the class index of each class's opposite direction, -1 where it has none."""
     index = {n: i for i, n in enumerate(names)}

@@ -320,13 +320,16 @@ class SwinPlusBackbone(nn.Module):
         self.out_dims = [dim for dim, depth in zip(embed_dims, depths, strict=True) for _ in range(depth)]
         self.out_grids = [g for g, depth in zip(self.grids, depths, strict=True) for _ in range(depth)]
 
-    def forward(self, x: Image) -> list[Tensor]:
+    def forward(self, x: Image, blocks: int | None = None) -> list[Tensor]:
+        """The outputs of the first `blocks` blocks (None: all): the later blocks are not run."""
         x = self.patch_encoder(x)
-        outputs = []
-        for i, blocks in enumerate(self.stages):
+        outputs: list[Tensor] = []
+        for i, stage in enumerate(self.stages):
             if i > 0:
                 x = self.merges[i - 1](x)
-            for block in blocks:
+            for block in stage:
+                if len(outputs) == blocks:
+                    return outputs
                 x = block(x)
                 outputs.append(x)
         return outputs

@@ -14,6 +14,7 @@ backbone reads a context of frames, returns-to-go and previous actions: from LeR
 indices in training, from a queue of the episode's past steps in `select_action`.
 """
 
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -23,11 +24,12 @@ from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import ACTION
 from torch import Tensor, nn
 
-from .action_choice import choose, combine_heads, opposite_classes
+from .action_choice import choose, combine_heads, heads_used, opposite_classes
 from .action_head import ActionHead
 from .backbones import make_backbone
 from .configuration_swinplus import SwinPlusConfig
 from .model_card import make_model_card
+from .patch_embedding import Image
 from .training_extras import WeightAverage, load_average, random_shift
 
 __all__ = ["SwinPlusModel", "SwinPlusPolicy", "combine_heads"]
@@ -60,6 +62,11 @@ class SwinPlusModel(nn.Module):
 
     def forward(self, *inputs: Tensor) -> list[Tensor]:
         return [head(f) for head, f in zip(self.heads, self.backbone(*inputs), strict=True)]
+
+    def first_logits(self, x: Image, blocks: int) -> list[Tensor]:
+        """The logits of the first `blocks` heads of an image backbone, which runs no later block:
+        the same values as the first `blocks` of `forward`'s (each block reads only those before it)."""
+        return [head(f) for head, f in zip(self.heads, self.backbone(x, blocks=blocks), strict=False)]
 
 
 class SwinPlusPolicy(PreTrainedPolicy):
@@ -309,6 +316,11 @@ class SwinPlusPolicy(PreTrainedPolicy):
                 head.int8.refresh(head.mlp[1])
         if self.config.backbone == "dt":
             return combine_heads(forward(*self.dt_inference_inputs(frame)), self.config.inference_head)
+        if (used := heads_used(self.config.inference_head, self.config.num_block_outputs)) is not None:
+            # One early head: the blocks after it are not run (stage 1's heads skip stage 2).
+            forward = self._compiled_or_eager(
+                f"inference_{used}", partial(self.model.first_logits, blocks=used)
+            )
         previous = self._frames[-1] if self._frames else self._memo_frame
         x = self.queued_frames(frame) if self.config.n_obs_steps > 1 else frame
         repeated = self.repeated_inputs(frame, previous)
