@@ -6,11 +6,12 @@ the same trained weights pair by training seed and by game (`scripts/compare_cel
     .venv/bin/python scripts/compare_cells.py runs/h2play:swinplus runs/h2cells:swinplus
 
 The head is an inference flag (`--policy.inference_head`): training is the same for every head, so the
-checkpoint is the control's own and only the decision differs. Each cell is written as
-`OUTPUT/<row>/seed<S>/cell.json`: the source cell's record with the new `scores` and `game_seeds`, and
-`heldout` the chosen head's held-out accuracy from the source cell's `heldout_heads` (`mean`: the
-source's own figure when it played the mean). `--jobs` plays that many checkpoints side by side, one
-CPU thread each.
+checkpoint is the control's own and only the decision differs. The games show the screens each
+checkpoint was trained on (its config's `max_pool_frames`; `--max-pool-frames` overrides it, for a
+checkpoint older than that field). Each cell is written as `OUTPUT/<row>/seed<S>/cell.json`: the source
+cell's record with the new `scores` and `game_seeds`, and `heldout` the chosen head's held-out accuracy
+from the source cell's `heldout_heads` (`mean`: the source's own figure when it played the mean).
+`--jobs` plays that many checkpoints side by side, one CPU thread each.
 """
 
 from __future__ import annotations
@@ -22,25 +23,24 @@ from pathlib import Path
 import numpy as np
 
 from lerobot_swinplus.jobs.commands import eval_command, eval_scores, gather, run, side_by_side
+from lerobot_swinplus.policy.configuration_swinplus import HEAD_CHOICES
 
 
 def head_heldout(cell: dict, head: str) -> float:
-    """The held-out accuracy of `head` ("mean" or a head index) as the source cell measured it."""
+    """The held-out accuracy of `head` (one of `HEAD_CHOICES`) as the source cell measured it."""
     if head == "mean":
         return float(cell["heldout"])
-    return float(cell["heldout_heads"][f"h{int(head)}"])
+    heads = [cell["heldout_heads"][f"h{k}"] for k in range(len(cell["heldout_heads"]))]
+    index = {"first": 0, "last": -1}.get(head)
+    return float(heads[int(head) if index is None else index])
 
 
 def play(cell: dict, run_dir: Path, out_dir: Path, args: argparse.Namespace) -> dict:
     """Play one source cell's checkpoint with `args.head` and write its cell record under `out_dir`."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    cmd = eval_command(
-        run_dir / cell["checkpoint"],
-        out_dir / "eval",
-        args.episodes,
-        args.first_seed,
-        max_pool_frames=args.max_pool_frames,
-    )
+    ckpt = run_dir / cell["checkpoint"]
+    pool = args.max_pool_frames or json.loads((ckpt / "config.json").read_text()).get("max_pool_frames", 1)
+    cmd = eval_command(ckpt, out_dir / "eval", args.episodes, args.first_seed, max_pool_frames=pool)
     run([*cmd, f"--policy.inference_head={args.head}"], out_dir / "eval.log", threads=1)
     scores = eval_scores(out_dir / "eval")
     played = {
@@ -49,7 +49,7 @@ def play(cell: dict, run_dir: Path, out_dir: Path, args: argparse.Namespace) -> 
         "game_seeds": list(range(args.first_seed, args.first_seed + args.episodes)),
         "heldout": head_heldout(cell, args.head),
         "inference_head": args.head,
-        "source_checkpoint": str(run_dir / cell["checkpoint"]),
+        "source_checkpoint": str(ckpt),
     }
     (out_dir / "cell.json").write_text(json.dumps(played, indent=1))
     print(f"seed {cell['seed']}: head {args.head}, mean {np.mean(scores):,.1f} on {len(scores)} games")
@@ -61,17 +61,16 @@ def main() -> None:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("source", help="RUN[:ROW] of a swinplus-table4 run whose checkpoints are kept")
-    parser.add_argument("--head", required=True, help="--policy.inference_head: mean, first or an index")
+    parser.add_argument("--head", required=True, choices=HEAD_CHOICES, help="--policy.inference_head")
     parser.add_argument("--output", type=Path, required=True)
     parser.add_argument("--first-seed", type=int, default=1000, help="game i is reset with seed + i")
     parser.add_argument("--episodes", type=int, default=30)
-    parser.add_argument("--max-pool-frames", type=int, default=None, help="--env.max_pool_frames")
+    parser.add_argument(
+        "--max-pool-frames", type=int, default=None, help="--env.max_pool_frames (default: the checkpoint's)"
+    )
     parser.add_argument("--seeds", default=None, help="training seeds to play (default: every cell)")
     parser.add_argument("--jobs", type=int, default=2)
     args = parser.parse_args()
-    if args.head not in ("mean", "first") and not args.head.isdigit():
-        raise SystemExit(f"play_heads: --head must be mean, first or a head index, not {args.head!r}")
-
     run_name, _, row = args.source.partition(":")
     row = row or "swinplus"
     run_dir = Path(run_name)

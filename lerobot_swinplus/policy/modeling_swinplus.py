@@ -309,18 +309,20 @@ class SwinPlusPolicy(PreTrainedPolicy):
         """
         frame = batch[self.config.image_key]
         self.check_frame(frame)
-        forward = self._compiled_or_eager("inference", self.model.forward)
+        used = heads_used(self.config.inference_head, self.config.num_block_outputs)
+        if used is None or self.config.backbone == "dt":
+            forward = self._compiled_or_eager("inference", self.model.forward)
+        else:
+            # One early head: the blocks after it are not run (stage 1's heads skip stage 2).
+            forward = self._compiled_or_eager(
+                f"inference_{used}", partial(self.model.first_logits, blocks=used)
+            )
         if self.config.int8_heads and self.config.compile_inference:
             # An eager head refreshes its own int8 copy; a compiled forward cannot.
             for head in self.model.heads:
                 head.int8.refresh(head.mlp[1])
         if self.config.backbone == "dt":
             return combine_heads(forward(*self.dt_inference_inputs(frame)), self.config.inference_head)
-        if (used := heads_used(self.config.inference_head, self.config.num_block_outputs)) is not None:
-            # One early head: the blocks after it are not run (stage 1's heads skip stage 2).
-            forward = self._compiled_or_eager(
-                f"inference_{used}", partial(self.model.first_logits, blocks=used)
-            )
         previous = self._frames[-1] if self._frames else self._memo_frame
         x = self.queued_frames(frame) if self.config.n_obs_steps > 1 else frame
         repeated = self.repeated_inputs(frame, previous)
