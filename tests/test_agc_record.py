@@ -2,11 +2,18 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import cv2
 import numpy as np
+import psutil  # comes with accelerate, a lerobot dependency
 import pytest
 
 from dataset_tools.agc_layout import ALE_ACTION_IDS, PAPER_ACTIONS, read_actors, screens_dir, trajectory_path
@@ -199,6 +206,42 @@ def test_ctrl_c_keeps_only_whole_episodes(tmp_path: Path, monkeypatch: pytest.Mo
     assert sorted(p.name for p in (tmp_path / "trajectories" / GAME).iterdir()) == ["0.txt"]
     assert sorted(p.name for p in (tmp_path / "screens" / GAME).iterdir()) == ["0"]
     assert len(read_trajectory(trajectory_path(tmp_path, GAME, 0))) == 5
+
+
+@pytest.mark.slow
+def test_sigterm_to_agc_record_alone_ends_its_workers(tmp_path: Path) -> None:
+    """A job stops agc-record with SIGTERM to its process alone, which its workers never receive: they
+    must still end with it, at once (they once recorded on, orphaned, after the job had killed
+    agc-record), and the episodes they were recording are removed."""
+    cmd = [str(Path(sys.executable).parent / "agc-record"), "--episodes", "6", "--workers", "2"]
+    cmd += ["--output", str(tmp_path), "--no-progress"]
+    env = {**os.environ, "HF_HUB_OFFLINE": "1"}
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, start_new_session=True
+    )
+    try:
+        deadline = time.monotonic() + 120
+        # Both workers are playing once each has written screens of its first episode.
+        while len([d for d in (tmp_path / "screens" / GAME).glob("*") if any(d.iterdir())]) < 2:
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline, "the workers never started recording"
+            time.sleep(0.2)
+        workers = psutil.Process(proc.pid).children(recursive=True)
+        assert len([w for w in workers if "spawn_main" in " ".join(w.cmdline())]) == 2
+        proc.send_signal(signal.SIGTERM)
+        _, stderr = proc.communicate(timeout=60)
+        assert proc.returncode == 130, stderr[-2000:]
+        _, alive = psutil.wait_procs(workers, timeout=10)
+        assert not alive, [w.cmdline() for w in alive]
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+    # The two episodes under way were ended, not played out (a full expert game is thousands of
+    # decisions, so neither can have finished in the moment before the signal): nothing is kept.
+    assert not list((tmp_path / "trajectories" / GAME).glob("*.txt"))
+    assert not list((tmp_path / "screens" / GAME).iterdir())
+    assert not list(tmp_path.rglob("*.partial"))
+    assert "interrupted; kept 0 finished episode(s)" in stderr
 
 
 def test_cli(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

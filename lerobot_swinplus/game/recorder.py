@@ -30,11 +30,10 @@ stdout and `DEMO_ROOT/agc_record.jsonl`, one per episode. `--workers N`: N proce
 from __future__ import annotations
 
 import json
-import multiprocessing
 import time
 from collections import Counter
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -60,6 +59,7 @@ from .atari_env import DEFAULT_MAX_POOL_FRAMES
 from .expert.episodes import POLICY, labelled_actor, make_env, run_episode
 from .expert.planner import LookaheadPlanner
 from .play import PolicyPlayer
+from .worker_pool import worker_pool
 
 SUPPORTED_GAMES = ("mspacman",)
 SUMMARY_FILE = "agc_record.jsonl"
@@ -378,12 +378,7 @@ def record(
             finally:
                 recorder.close()
         else:
-            with ProcessPoolExecutor(
-                min(workers, len(jobs)),
-                mp_context=multiprocessing.get_context("spawn"),
-                initializer=_init_worker,
-                initargs=(settings,),
-            ) as pool:
+            with worker_pool(min(workers, len(jobs)), _init_worker, (settings,)) as pool:
                 futures = [pool.submit(_worker_episode, root, t, s, 0) for t, s in jobs]
                 bar = tqdm(total=len(jobs), desc=f"{game} episodes", unit="ep", disable=not progress)
                 for future in as_completed(futures):
@@ -392,7 +387,8 @@ def record(
                     bar.set_postfix(score=finished[-1]["score"], refresh=False)
                 bar.close()
     except KeyboardInterrupt:
-        # Workers see the same Ctrl-C and remove their unfinished episodes; finished ones stay.
+        # The workers have ended (`worker_pool`), so whatever they left half-written goes now; finished
+        # episodes stay.
         for traj_id, _ in jobs:
             if traj_id not in {f["traj_id"] for f in finished}:
                 discard_trajectory(root, game, traj_id)

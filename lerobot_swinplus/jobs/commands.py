@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import logging
-import multiprocessing
 import os
 import re
 import signal
@@ -17,7 +16,7 @@ import subprocess
 import sys
 import threading
 from collections.abc import Iterator
-from concurrent.futures import FIRST_EXCEPTION, Future, ProcessPoolExecutor, ThreadPoolExecutor, wait
+from concurrent.futures import FIRST_EXCEPTION, Future, ThreadPoolExecutor, wait
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -31,6 +30,7 @@ from dataset_tools.agc_to_lerobot import available_trajectories
 from ..game import baseline_cache
 from ..game.atari_env import DEFAULT_FRAMESKIP, DEFAULT_MAX_POOL_FRAMES
 from ..game.baseline_cache import quiet_emulator
+from ..game.worker_pool import worker_pool
 from .console import shown
 
 logger = logging.getLogger("swinplus")
@@ -377,8 +377,7 @@ def baseline_scores(
     if workers <= 1 or len(to_play) <= 1:
         played = [baseline_cache.play(agent, s, env_kwargs) for s in tqdm(to_play, **bar)]
     else:
-        context = multiprocessing.get_context("spawn")  # the caller may hold threads; fork would copy them
-        with ProcessPoolExecutor(workers, mp_context=context, initializer=quiet_emulator) as pool:
+        with worker_pool(workers, quiet_emulator) as pool:
             n = len(to_play)
             played = list(tqdm(pool.map(baseline_cache.play, [agent] * n, to_play, [env_kwargs] * n), **bar))
     for entry in played:
