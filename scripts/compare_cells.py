@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lerobot_swinplus.game.life_ends import CAUSES
 from lerobot_swinplus.jobs.table4.claims import (
     AGREES,
     DETECTABLE,
@@ -70,6 +71,27 @@ def report(cells: list[dict]) -> list[str]:
         f"error over {n} training seeds, {games} games paired by game seed).",
         f"- Held-out accuracy, recipe - control: {100 * da:+.1f} ± {100 * sea:.1f} percentage points.",
     ]
+    return lines + life_end_lines([by[s]["recipe"] for s in shared], [by[s]["control"] for s in shared])
+
+
+def life_end_lines(recipe: list[dict], control: list[dict]) -> list[str]:
+    """Markdown lines: what ended the lives of each side's games (`game/life_ends.py`), summed over
+    the paired cells; none when a side has a cell recorded before cells kept their life ends."""
+    if any(c.get("life_ends") is None for c in recipe + control):
+        return []
+
+    def counts(cells: list[dict]) -> tuple[dict[str, int], int]:
+        lost = sum(c["life_ends"]["lives_lost"] for c in cells)
+        return {k: sum(c["life_ends"]["causes"][k]["lives"] for c in cells) for k in CAUSES}, lost
+
+    (a, lost_a), (b, lost_b) = counts(recipe), counts(control)
+    lines = [
+        "",
+        "| what ended the life | recipe: lives (share) | control: lives (share) |",
+        "|---|---|---|",
+    ]
+    for k in CAUSES:
+        lines.append(f"| {k} | {a[k]} ({a[k] / max(lost_a, 1):.0%}) | {b[k]} ({b[k] / max(lost_b, 1):.0%}) |")
     return lines
 
 

@@ -22,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+from lerobot_swinplus.game import life_ends
+from lerobot_swinplus.game.episode_log import read_episode_logs
 from lerobot_swinplus.jobs.commands import eval_command, eval_scores, gather, run, side_by_side
 from lerobot_swinplus.policy.configuration_swinplus import HEAD_CHOICES
 
@@ -40,12 +42,16 @@ def play(cell: dict, run_dir: Path, out_dir: Path, args: argparse.Namespace) -> 
     out_dir.mkdir(parents=True, exist_ok=True)
     ckpt = run_dir / cell["checkpoint"]
     pool = args.max_pool_frames or json.loads((ckpt / "config.json").read_text()).get("max_pool_frames", 1)
-    cmd = eval_command(ckpt, out_dir / "eval", args.episodes, args.first_seed, max_pool_frames=pool)
+    episodes = out_dir / "eval" / "episodes"
+    cmd = eval_command(
+        ckpt, out_dir / "eval", args.episodes, args.first_seed, episode_log_dir=episodes, max_pool_frames=pool
+    )
     run([*cmd, f"--policy.inference_head={args.head}"], out_dir / "eval.log", threads=1)
     scores = eval_scores(out_dir / "eval")
     played = {
         **cell,
         "scores": scores,
+        "life_ends": life_ends.summarise(read_episode_logs(episodes)),
         "game_seeds": list(range(args.first_seed, args.first_seed + args.episodes)),
         "heldout": head_heldout(cell, args.head),
         "inference_head": args.head,

@@ -285,6 +285,9 @@ def test_an_interrupted_table_resumes_from_its_finished_cells(mspacman_dataset: 
         "--policy.optimizer_lr=0.002",
     ]
     assert cell["game_seeds"] == [1000] and len(cell["scores"]) == 1
+    # The env logged the game, so the cell says what ended its lives: none in 20 decisions, cut there.
+    assert cell["life_ends"]["games"] == 1 and cell["life_ends"]["lives_lost"] == 0
+    assert cell["life_ends"]["games_to_the_step_limit"] == 1
     assert cell["dataset"] == table4_cells.dataset_fingerprint(mspacman_dataset)
     stamp = weights.stat().st_mtime_ns
 
@@ -414,3 +417,36 @@ def test_the_shift_off_row_is_optional_and_decided_when_it_ran(tmp_path: Path) -
     text = (tmp_path / "results.md").read_text()
     assert f"| {results.LABELS['swinplus-noshift']} |" in text and "| - | - | - |" in text
     assert "- swinplus-noshift: seed 1:" in text and "shifts act as augmentation" in text
+
+
+def test_compare_cells_pairs_seeds_and_sums_the_life_ends_of_the_paired_cells() -> None:
+    """scripts/compare_cells.py: the paired difference over the shared training seeds, and what ended
+    the lives summed over those cells only; no life-end table when a side's cell predates the field."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "compare_cells", Path(__file__).parents[1] / "scripts" / "compare_cells.py"
+    )
+    compare = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(compare)
+
+    def ends(stalled: int, dithering: int, scoring: int) -> dict:
+        lives = {"stalled": stalled, "dithering": dithering, "caught while scoring": scoring}
+        return {"lives_lost": sum(lives.values()), "causes": {k: {"lives": v} for k, v in lives.items()}}
+
+    recipe = [
+        {**cell("recipe", 1, 0.7, [300.0, 500.0]), "life_ends": ends(1, 1, 4)},
+        {**cell("recipe", 2, 0.7, [400.0, 600.0]), "life_ends": ends(0, 2, 4)},
+        {**cell("recipe", 3, 0.7, [900.0, 900.0]), "life_ends": ends(6, 0, 0)},  # no control: unpaired
+    ]
+    control = [
+        {**cell("control", 1, 0.6, [100.0, 300.0]), "life_ends": ends(4, 0, 2)},
+        {**cell("control", 2, 0.6, [300.0, 500.0]), "life_ends": ends(2, 2, 2)},
+    ]
+    lines = compare.report(recipe + control)
+    assert "**+150.0 ± 50.0**" in "\n".join(lines)  # seed 1: +200, seed 2: +100
+    assert "| stalled | 1 (8%) | 6 (50%) |" in lines
+    assert "| dithering | 3 (25%) | 2 (17%) |" in lines
+    assert "| caught while scoring | 8 (67%) | 4 (33%) |" in lines
+    del control[0]["life_ends"]
+    assert not any(line.startswith("| stalled") for line in compare.report(recipe + control))

@@ -18,6 +18,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ...game import life_ends
+from ...game.episode_log import read_episode_logs
 from ...policy.model_card import write_model_card
 from ..commands import (
     BASELINE_WORKERS,
@@ -255,12 +257,16 @@ def train_one(
                 len(game_seeds),
                 game_seeds[0],
                 args.max_episode_steps,
+                episode_log_dir=eval_dir / "episodes",
                 max_pool_frames=games_pool(args),
             ),
             logs / "eval.log",
             threads=1,
         )
         scores = eval_scores(eval_dir)
+        # What ended each life, from the env's own logs of these games: a lever that scores more
+        # should say which failure it removed (stalling in emptied corridors, dithering, ...).
+        lives = life_ends.summarise(read_episode_logs(eval_dir / "episodes"))
         stage.done(f"mean score {np.mean(scores):.0f}, best {max(scores):.0f}")
 
     stats = score_stats(scores)
@@ -288,6 +294,7 @@ def train_one(
         "heldout": heldout["selected"],
         "heldout_heads": heldout["heads"],
         "scores": scores,
+        "life_ends": lives,
         "curves": curves,
         "train_s": train_s,
         "total_s": time.perf_counter() - t0,
