@@ -9,8 +9,9 @@ The head is an inference flag (`--policy.inference_head`): training is the same 
 checkpoint is the control's own and only the decision differs. The games show the screens each
 checkpoint was trained on (its config's `max_pool_frames`; `--max-pool-frames` overrides it, for a
 checkpoint older than that field). Each cell is written as `OUTPUT/<row>/seed<S>/cell.json`: the source
-cell's record with the new `scores` and `game_seeds`, and `heldout` the chosen head's held-out accuracy
-from the source cell's `heldout_heads` (`mean`: the source's own figure when it played the mean).
+cell's record with the new `scores`, `game_seeds` and `life_ends` (from these games' episode logs), and
+`heldout` the chosen head's held-out accuracy from the source cell's `heldout_heads` (`mean`: the
+source's own figure when it played the mean).
 `--jobs` plays that many checkpoints side by side, one CPU thread each.
 """
 
@@ -80,13 +81,12 @@ def main() -> None:
     run_name, _, row = args.source.partition(":")
     row = row or "swinplus"
     run_dir = Path(run_name)
-    files = sorted(run_dir.glob(f"{row}/seed*/cell.json"))
+    cells = [json.loads(f.read_text()) for f in sorted(run_dir.glob(f"{row}/seed*/cell.json"))]
     if args.seeds:
         wanted = {int(s) for s in args.seeds.split(",")}
-        files = [f for f in files if json.loads(f.read_text())["seed"] in wanted]
-    if not files:
+        cells = [c for c in cells if c["seed"] in wanted]
+    if not cells:
         raise SystemExit(f"play_heads: {args.source!r} holds no {row}/seed*/cell.json to play")
-    cells = [json.loads(f.read_text()) for f in files]
     with side_by_side(args.jobs, "play_heads") as pool:
         gather([pool.submit(play, c, run_dir, args.output / row / f"seed{c['seed']}", args) for c in cells])
 
