@@ -35,6 +35,7 @@ BENCHES = {
     ],
     "profile": ["bench/profile_swinplus.py"],
     "step_options": ["bench/bench_step_options.py"],
+    "input_size": ["bench/bench_input_size.py"],
     "train_paths": [
         "bench/bench_train_paths.py",
         "--dataset.root",
