@@ -15,6 +15,7 @@ same seed, so drifting load hits them alike; the tables give medians.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import platform
 import time
 from collections.abc import Callable
@@ -36,12 +37,19 @@ VARIANTS: dict[str, tuple[tuple[int, int], tuple[int, int]]] = {
 
 
 def job_flags() -> dict[str, object]:
-    """The default recipe's `--policy.FIELD=VALUE` flags as SwinPlusConfig keyword arguments."""
-    kinds = {"n_obs_steps": int, "dropout": float, "optimizer_lr": float, "patch_hidden": int}
-    flags = {}
+    """The default recipe's `--policy.FIELD=VALUE` flags as SwinPlusConfig keyword arguments, each
+    value parsed to its field's type (that of the field's default)."""
+    defaults = {f.name: f.default for f in dataclasses.fields(SwinPlusConfig)}
+    flags: dict[str, object] = {}
     for arg in SCALES["default"].policy_args:
         name, value = arg.removeprefix("--policy.").split("=", 1)
-        flags[name] = kinds.get(name, str)(value)
+        default = defaults[name]
+        if isinstance(default, bool):
+            flags[name] = value.lower() == "true"
+        elif isinstance(default, int | float):
+            flags[name] = type(default)(value)
+        else:
+            flags[name] = value
     return flags
 
 
