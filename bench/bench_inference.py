@@ -23,7 +23,7 @@ import torch
 from bench_train import policy as make_policy
 from lerobot.envs.utils import preprocess_observation
 
-from lerobot_swinplus import make_swinplus_pre_post_processors
+from lerobot_swinplus import SwinPlusPolicy, make_swinplus_pre_post_processors
 
 BACKBONES = (
     "swinplus",
@@ -45,11 +45,18 @@ def parts(backbone: str):
     head = "2" if "h2" in options else "mean"
     policy = make_policy(name, int8_heads="int8" in options, inference_head=head).eval()
     policy.config.compile_inference = "compile" in options
+    pre, post = synthetic_processors(policy)
+    return preprocess_observation, pre, policy.select_action, post
+
+
+def synthetic_processors(policy: SwinPlusPolicy):
+    """`policy`'s pre- and postprocessor with a random background and identity normalisation (no
+    dataset behind them), the policy reset for a new game."""
     pre, post = make_swinplus_pre_post_processors(policy.config)
     step = pre.steps[-1]
     step.background, step.mean, step.std = torch.rand(3, 210, 160), torch.zeros(3), torch.ones(3)
     policy.reset()
-    return preprocess_observation, pre, policy.select_action, post
+    return pre, post
 
 
 def pipeline(backbone: str):

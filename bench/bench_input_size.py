@@ -22,9 +22,11 @@ from collections.abc import Callable
 
 import numpy as np
 import torch
-from lerobot.configs import FeatureType, PolicyFeature
+from bench_inference import synthetic_processors
+from bench_step_options import training_step
+from bench_train import policy as make_policy
 
-from lerobot_swinplus import SwinPlusConfig, SwinPlusPolicy, make_swinplus_pre_post_processors
+from lerobot_swinplus import SwinPlusConfig, SwinPlusPolicy
 from lerobot_swinplus.jobs.recipes import SCALES
 
 # name -> (input_size, patch_size); the first is Table 3's, which the main job uses.
@@ -54,44 +56,23 @@ def job_flags() -> dict[str, object]:
 
 
 def job_policy(size: tuple[int, int], patch: tuple[int, int]) -> SwinPlusPolicy:
-    cfg = SwinPlusConfig(
-        device="cpu",
-        action_names=["UP", "RIGHT", "LEFT", "DOWN"],
-        input_features={"observation.image": PolicyFeature(FeatureType.VISUAL, (3, 210, 160))},
-        output_features={"action": PolicyFeature(FeatureType.ACTION, (1,))},
-        input_size=size,
-        patch_size=patch,
-        **job_flags(),
-    )
     torch.manual_seed(0)
-    return SwinPlusPolicy(cfg)
+    return make_policy("swinplus", input_size=size, patch_size=patch, **job_flags())
 
 
-def training_step(policy: SwinPlusPolicy, batch: int) -> Callable[[], None]:
-    preset = policy.config.get_optimizer_preset()
-    opt = preset.build(policy.parameters())
-    inputs = {
-        "observation.image": torch.randn(batch, 2, 3, *policy.config.input_size),
-        "action": torch.randint(0, 4, (batch, 1)),
-    }
-    policy.train()
-
-    def step() -> None:
-        loss, _ = policy.forward(inputs)
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(policy.parameters(), preset.grad_clip_norm)
-        opt.step()
-        opt.zero_grad(set_to_none=True)
-
-    return step
+def job_step(policy: SwinPlusPolicy, batch: int) -> Callable[[], None]:
+    return training_step(
+        policy,
+        {
+            "observation.image": torch.randn(batch, 2, 3, *policy.config.input_size),
+            "action": torch.randint(0, 4, (batch, 1)),
+        },
+    )
 
 
 def inference_call(policy: SwinPlusPolicy) -> Callable[[], None]:
     policy.eval()
-    pre, _ = make_swinplus_pre_post_processors(policy.config)
-    step = pre.steps[-1]
-    step.background, step.mean, step.std = torch.rand(3, 210, 160), torch.zeros(3), torch.ones(3)
-    policy.reset()
+    pre, _ = synthetic_processors(policy)
     # A new screen each call: `select_action` skips the forward of a game whose input did not change.
     screens = torch.rand(8, 1, 3, 210, 160)
     calls = iter(range(10**9))
@@ -126,7 +107,7 @@ def main() -> None:
     parser.add_argument("--calls", type=int, default=300, help="select_action calls of each variant")
     args = parser.parse_args()
     policies = {name: job_policy(*shape) for name, shape in VARIANTS.items()}
-    step_s = round_robin({n: training_step(p, args.batch) for n, p in policies.items()}, args.repeats, 2)
+    step_s = round_robin({n: job_step(p, args.batch) for n, p in policies.items()}, args.repeats, 2)
     call_s = round_robin({n: inference_call(p) for n, p in policies.items()}, args.calls, 20)
     print(
         f"machine: {platform.machine()}, {torch.get_num_threads()} torch threads; torch {torch.__version__}"

@@ -64,18 +64,29 @@ def main_job_policy(fused: bool) -> SwinPlusPolicy:
     return SwinPlusPolicy(cfg).train()
 
 
-def make_step(fused: bool, matmul: bool, batch: dict[str, Tensor]) -> Callable[[], None]:
-    policy = main_job_policy(fused)
+def training_step(policy: SwinPlusPolicy, batch: dict[str, Tensor]) -> Callable[[], None]:
+    """One training step of `policy` on `batch` as lerobot-train takes it: forward, Eq. 6 loss,
+    backward, gradient clipping at the preset's norm and the preset's optimiser step."""
     preset = policy.config.get_optimizer_preset()
     opt = preset.build(policy.parameters())
+    policy.train()
 
     def step() -> None:
-        PatchEncoder.forward = matmul_forward if matmul else CONV_FORWARD
         loss, _ = policy.forward(batch)
         loss.backward()
         torch.nn.utils.clip_grad_norm_(policy.parameters(), preset.grad_clip_norm)
         opt.step()
         opt.zero_grad(set_to_none=True)
+
+    return step
+
+
+def make_step(fused: bool, matmul: bool, batch: dict[str, Tensor]) -> Callable[[], None]:
+    run = training_step(main_job_policy(fused), batch)
+
+    def step() -> None:
+        PatchEncoder.forward = matmul_forward if matmul else CONV_FORWARD
+        run()
 
     return step
 
