@@ -3,9 +3,11 @@ and print, per decision, the chosen action, its softmax, the player's RAM positi
 with `--episodes N`, only each episode's score and length (seeds `--seed + i`, like lerobot-eval).
 
     .venv/bin/python scripts/trace_policy.py CKPT/pretrained_model --seed 1000 --steps 200
-    .venv/bin/python scripts/trace_policy.py CKPT/pretrained_model --episodes 5 --sticky 0.25 [--sample]
+    .venv/bin/python scripts/trace_policy.py CKPT/pretrained_model --episodes 5 [--sample]
 
-RAM is read for the printout only; the policy sees the screens.
+The game runs under the atari env's defaults (sticky actions 0.25), its screens pooled as the
+checkpoint's were (`max_pool_frames` in its config). RAM is read for the printout only; the policy
+sees the screens.
 """
 
 from __future__ import annotations
@@ -24,12 +26,22 @@ def main() -> None:
     parser.add_argument("checkpoint")
     parser.add_argument("--seed", type=int, default=1000)
     parser.add_argument("--steps", type=int, default=200)
-    parser.add_argument("--sticky", type=float, default=0.0, help="repeat_action_probability")
+    parser.add_argument(
+        "--sticky", type=float, default=0.25, help="repeat_action_probability (the atari env's default)"
+    )
+    parser.add_argument(
+        "--max-pool-frames",
+        type=int,
+        help="screens pooled over this many frames (default: what the checkpoint was trained on)",
+    )
     parser.add_argument("--episodes", type=int, help="play this many full episodes, print only their scores")
     parser.add_argument("--sample", action="store_true", help="sample from the softmax instead of the argmax")
     args = parser.parse_args()
     player = PolicyPlayer(args.checkpoint, sample=args.sample, seed=args.seed)
-    env = AtariEnv(action_names=player.action_names, repeat_action_probability=args.sticky)
+    pool = args.max_pool_frames or player.policy.config.max_pool_frames
+    env = AtariEnv(
+        action_names=player.action_names, repeat_action_probability=args.sticky, max_pool_frames=pool
+    )
     if args.episodes:
         scores = []
         for i in range(args.episodes):

@@ -32,6 +32,11 @@ class Game:
         self.left -= 1
         self._decision(self.ram[-1][PLAYER_HEADING], 0.0)
 
+    def pause(self, frozen: int = 29) -> None:
+        """The wait before a life's first move: nothing moves for `frozen` decisions."""
+        for _ in range(frozen):
+            self._decision(self.ram[-1][PLAYER_HEADING], 0.0)
+
     def _decision(self, heading: int, reward: float) -> None:
         ram = np.zeros(128, np.uint8)
         ram[PLAYER_X] = self.x
@@ -69,6 +74,26 @@ def test_three_lives_three_causes() -> None:
     assert ends[0]["lived"] == 100 and ends[0]["points"] == 200.0
     # The next life starts where `lives` drops (19 frozen decisions after the catch).
     assert ends[1]["lived"] == catch_2 - (catch_1 + 19)
+
+
+def test_the_pause_before_a_life_moves_is_not_idle() -> None:
+    """The ~29 frozen decisions after a death, when nobody can score, do not count towards a stall:
+    a life that walks `STALL_DECISIONS - 10` playable decisions without points after that pause is
+    caught while scoring, one that walks `STALL_DECISIONS + 10` is stalled."""
+    g = Game()
+    g.play(40, reward_every=4)
+    g.die()
+    g.pause()
+    g.play(STALL_DECISIONS - 10)
+    g.die()
+    g.pause()
+    g.play(STALL_DECISIONS + 10)
+    g.die()
+    ends = life_ends(g.log())
+    assert [e["idle"] for e in ends[1:]] == [STALL_DECISIONS - 10, STALL_DECISIONS + 10]
+    assert [e["cause"] for e in ends] == ["caught while scoring", "caught while scoring", "stalled"]
+    # The life itself starts where `lives` drops: that decision, the pause, the walk.
+    assert ends[1]["lived"] == 1 + 29 + STALL_DECISIONS - 10
 
 
 def test_summary_and_report_section() -> None:

@@ -6,8 +6,10 @@ give the points. For each life lost:
 
 * the **catch** is the first decision of the frozen stretch (nothing that moves moves: the death
   animation) that ends where ALE's `lives` drops;
-* the life is **stalled** when it scored nothing in the `STALL_DECISIONS` decisions before the catch:
-  the player was walking corridors it had emptied, the failure `scripts/trace_policy.py` showed;
+* the life is **stalled** when it scored nothing in the `STALL_DECISIONS` playable decisions before
+  the catch: the player was walking corridors it had emptied, the failure `scripts/trace_policy.py`
+  showed. Frozen decisions do not count: the pause before a life's first move lasts ~29 decisions
+  after a death and ~65 at the game's start, and nobody can score in it;
 * else **dithering** when its heading reversed (up <-> down, left <-> right) at least
   `DITHER_REVERSALS` times in the `DITHER_DECISIONS` decisions before the catch;
 * else **caught while scoring**.
@@ -24,9 +26,10 @@ import numpy as np
 
 from .expert.mspacman_ram import MOVING_BYTES, PLAYER_HEADING
 
-# 60 decisions = 16 s of play at 15 decisions per second: far longer than a trip between pellets.
+# 60 decisions = 4 s of play at 15 decisions per second (240 frames): far longer than a trip between
+# two pellets of an uneaten corridor.
 STALL_DECISIONS = 60
-# 3 reversals in 20 decisions (5.3 s): back and forth, not one escape from a ghost.
+# 3 reversals in 20 decisions (1.3 s): back and forth, not one escape from a ghost.
 DITHER_DECISIONS = 20
 DITHER_REVERSALS = 3
 CAUSES = ("stalled", "dithering", "caught while scoring")
@@ -43,8 +46,9 @@ def life_ends(log: dict[str, np.ndarray]) -> list[dict[str, Any]]:
     """One record per life lost in `log` (a `read_episode_logs` entry with `lives` and `ram`).
 
     Each: `decision` (index of the catch), `lived` (decisions since the life began), `points`
-    (scored in that life), `idle` (decisions since the last points), `reversals` (heading reversals
-    in the `DITHER_DECISIONS` before the catch) and `cause` (one of `CAUSES`).
+    (scored in that life), `idle` (playable decisions, frozen ones left out, since the last points
+    or the life's start), `reversals` (heading reversals in the `DITHER_DECISIONS` before the catch)
+    and `cause` (one of `CAUSES`).
     """
     lives, ram, rewards = log["lives"].astype(int), log["ram"], log["rewards"]
     moving = ram[:, MOVING_BYTES]
@@ -58,7 +62,8 @@ def life_ends(log: dict[str, np.ndarray]) -> list[dict[str, Any]]:
         while catch > start and still[catch - 1]:
             catch -= 1
         before = scored[(scored < catch) & (scored >= start)]
-        idle = catch - (int(before[-1]) if len(before) else start)
+        since = int(before[-1]) if len(before) else start
+        idle = int((~still[since:catch]).sum())
         turns = int(reversed_[max(start, catch - DITHER_DECISIONS) : catch].sum())
         if idle >= STALL_DECISIONS:
             cause = "stalled"

@@ -137,8 +137,9 @@ def _life_end_lines(ends: dict[str, Any] | None) -> list[str]:
         f"The policy lost {ends['lives_lost']} lives in its {ends['games']} games; "
         f"{ends['games_to_the_step_limit']} game(s) reached the step limit with lives left. A ghost takes "
         "every life; what the player did before the catch (read from the episode logs' RAM, which the "
-        f"policy never sees): *stalled* = no points in the {th['stall_decisions']} decisions before it "
-        f"(walking emptied corridors), *dithering* = >= {th['dither_reversals']} heading reversals in the "
+        f"policy never sees): *stalled* = no points in the {th['stall_decisions']} playable decisions "
+        "before it (walking emptied corridors; the frozen pause before a life's first move not counted), "
+        f"*dithering* = >= {th['dither_reversals']} heading reversals in the "
         f"last {th['dither_decisions']}, else *caught while scoring*.",
         "",
         "| what ended the life | lives | share | median decisions lived | median points in that life |",
