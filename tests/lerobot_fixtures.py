@@ -54,12 +54,18 @@ def play_frames(n_frames: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray, n
 
 
 def make_mspacman_dataset(
-    root: Path, n_frames: int = 48, n_episodes: int = 3, repo_id: str = "local/mspacman"
+    root: Path,
+    n_frames: int = 48,
+    n_episodes: int = 3,
+    repo_id: str = "local/mspacman",
+    rewards: np.ndarray | None = None,
 ):
-    """Write a LeRobot dataset of `n_frames` Ms. Pac-Man frames split into `n_episodes` episodes."""
+    """Write a LeRobot dataset of `n_frames` Ms. Pac-Man frames split into `n_episodes` episodes;
+    `rewards` `(n_frames,)` replaces the game's (its first seconds score nothing)."""
     from lerobot.datasets import LeRobotDataset
 
-    screens, actions, rewards = play_frames(n_frames)
+    screens, actions, played = play_frames(n_frames)
+    rewards = played if rewards is None else rewards
     ds = LeRobotDataset.create(repo_id, fps=15, features=FEATURES, root=root, use_videos=False)
     bounds = np.linspace(0, n_frames, n_episodes + 1).astype(int)
     for e in range(n_episodes):

@@ -6,10 +6,11 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 from lerobot.datasets import LeRobotDatasetMetadata
-from lerobot_fixtures import SMALL, make_config, run_cli
+from lerobot_fixtures import SMALL, make_config, make_mspacman_dataset, run_cli
 from safetensors.torch import load_file
 
 from lerobot_swinplus import SwinPlusPolicy
@@ -19,7 +20,7 @@ from lerobot_swinplus.policy.processor_swinplus import (
     make_swinplus_pre_post_processors,
     sample_dataset_frames,
 )
-from lerobot_swinplus.policy.training_extras import EMA_FILE, WeightAverage, random_shift
+from lerobot_swinplus.policy.training_extras import EMA_FILE, WeightAverage, random_shift, travel_weights
 
 
 @pytest.mark.parametrize(
@@ -35,11 +36,48 @@ from lerobot_swinplus.policy.training_extras import EMA_FILE, WeightAverage, ran
         ({"patch_stem": -1}, "patch_stem"),
         ({"patch_hidden": -8}, "patch_hidden"),
         ({"patch_hidden": 64, "backbone": "vit"}, "patch_hidden"),
+        ({"travel_weight": 0.0}, "travel_weight"),
+        ({"travel_weight": 2.0, "backbone": "dt"}, "travel_weight"),
+        ({"travel_horizon": 0}, "travel_horizon"),
     ],
 )
 def test_invalid_values_name_the_field(kwargs: dict, field: str) -> None:
     with pytest.raises(ValueError, match=field):
         make_config(**kwargs)
+
+
+def test_travel_weight_weighs_the_frames_without_points_ahead(tmp_path: Path) -> None:
+    """With `travel_weight`, lerobot's reward delta indices give each frame its own reward and the next
+    `travel_horizon - 1` within its episode; a frame whose window holds no points weighs `travel_weight`
+    against 1 for the others, the batch's weights rescaled to mean 1. At 1.0 no rewards are read."""
+    from lerobot.datasets import LeRobotDataset
+    from lerobot.datasets.factory import resolve_delta_timestamps
+    from lerobot.policies.factory import make_policy, make_pre_post_processors
+
+    rewards = np.zeros(24, np.float32)
+    rewards[[2, 12]] = 10.0  # 12 opens the second episode: frames 9-11 of the first see no points
+    make_mspacman_dataset(tmp_path / "ds", n_frames=24, n_episodes=2, rewards=rewards)
+    travel = [True] * 24
+    for i in [*range(0, 3), *range(12, 13)]:
+        travel[i] = False
+    assert make_config().reward_delta_indices is None
+    cfg = make_config(travel_weight=3.0, travel_horizon=4)
+    assert cfg.reward_delta_indices == [0, 1, 2, 3]
+    meta = LeRobotDatasetMetadata("local/mspacman", root=tmp_path / "ds")
+    ahead = LeRobotDataset(
+        "local/mspacman", root=tmp_path / "ds", delta_timestamps=resolve_delta_timestamps(cfg, meta)
+    )
+    policy = make_policy(cfg, ds_meta=meta).eval()
+    pre, _ = make_pre_post_processors(cfg, dataset_stats=meta.stats)
+    batch = pre(torch.utils.data.default_collate([ahead[i] for i in range(24)]))
+    weights = travel_weights(batch["next.reward"], batch["next.reward_is_pad"], 3.0)
+    expected = torch.tensor([3.0 if t else 1.0 for t in travel])
+    torch.testing.assert_close(weights, expected / expected.mean())
+    with torch.no_grad():
+        weighted, _ = policy.forward(batch, reduction="none")
+        policy.config.travel_weight = 1.0
+        unweighted, _ = policy.forward(batch, reduction="none")
+    torch.testing.assert_close(weighted, unweighted * weights)
 
 
 def test_patch_encoder_layers_round_trip(tmp_path: Path) -> None:

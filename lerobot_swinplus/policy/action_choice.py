@@ -14,6 +14,11 @@ from collections.abc import Sequence
 import torch
 from torch import Tensor
 
+# Heads that `select_action` can read from: one of the six block heads, or the mean of their logits.
+HEAD_CHOICES = ("mean", "first", "last", "0", "1", "2", "3", "4", "5")
+# How `select_action` turns the chosen head's logits into a press: the most likely class, or a draw
+# from their softmax (torch's generator, which lerobot-eval seeds with --seed).
+ACTION_SELECTIONS = ("argmax", "sample")
 OPPOSITE_NAMES = {"UP": "DOWN", "DOWN": "UP", "LEFT": "RIGHT", "RIGHT": "LEFT"}
 
 

@@ -9,25 +9,23 @@ from lerobot.configs import FeatureType, NormalizationMode, PreTrainedConfig
 from lerobot.optim.schedulers import CosineDecayWithWarmupSchedulerConfig
 from lerobot.utils.constants import ACTION
 
+from .action_choice import ACTION_SELECTIONS, HEAD_CHOICES
 from .optim_swinplus import FusedAdamWConfig, cosine_schedule
 from .patch_embedding import TOKEN_NORMS
 
-# Heads that `select_action` can read from: one of the six block heads, or the mean of their logits.
-HEAD_CHOICES = ("mean", "first", "last", "0", "1", "2", "3", "4", "5")
 # Backbones behind the same Preprocessor and Action model (Table 4 of the paper).
 BACKBONES = ("swinplus", "swin", "vit", "dt")
 # "constant": Table 3's fixed learning rate. "cosine": a linear warm-up over `scheduler_warmup` of the
 # run's steps, then cosine decay to `optimizer_lr / 100` at its last step (see get_scheduler_preset).
 SCHEDULERS = ("constant", "cosine")
-# How `select_action` turns the chosen head's logits into a press: the most likely class, or a draw
-# from their softmax (torch's generator, which lerobot-eval seeds with --seed).
-ACTION_SELECTIONS = ("argmax", "sample")
 # torch.compile's modes ("max-autotune" needs frozen weights for its CPU GEMM templates: not for training).
 COMPILE_MODES = ("default", "reduce-overhead", "max-autotune", "max-autotune-no-cudagraphs")
 # The Preprocessor's background: the paper's per-pixel median, or the empty board (every pellet eaten).
 BACKGROUNDS = ("median", "empty")
+# Fields of the image backbones, and the value `dt` needs them at.
+IMAGE_ONLY = {"action_lead": 0, "n_obs_steps": 1, "augment_shift": 0, "travel_weight": 1.0}
 POSITIVE_INTS = ("vit_dim", "vit_heads", "dt_context", "dt_dim", "dt_heads", "dt_return_horizon")
-POSITIVE_INTS += ("background_frames", "n_obs_steps", "max_pool_frames")
+POSITIVE_INTS += ("background_frames", "n_obs_steps", "max_pool_frames", "travel_horizon")
 
 
 def _pair(name: str, value: Any) -> tuple[int, int]:
@@ -104,6 +102,8 @@ class SwinPlusConfig(PreTrainedConfig):
         augment_shift: image augmentation in training: each sample's frames translated together by a
             random integer offset of up to this many pixels on each axis (0 = none, the paper's);
             never in play. Not for `dt`. See `training_extras.random_shift`.
+        travel_weight, travel_horizon: loss weight of the frames whose next `travel_horizon` rewards hold no
+            points, against 1 (1.0, the paper's, reads no rewards); not for `dt`. See `training_extras`.
         ema_decay: keep an exponential moving average of the weights with this decay per step
             (0 = none), saved as `ema.safetensors` beside the weights.
         play_ema: load `ema.safetensors` instead of the trained weights (in lerobot-eval:
@@ -174,6 +174,8 @@ class SwinPlusConfig(PreTrainedConfig):
     patch_stem: int = 0
     patch_hidden: int = 0
     augment_shift: int = 0
+    travel_weight: float = 1.0
+    travel_horizon: int = 15
     ema_decay: float = 0.0
     play_ema: bool = False
     reverse_margin: float = 0.0
@@ -246,10 +248,9 @@ class SwinPlusConfig(PreTrainedConfig):
             raise ValueError(
                 f"`augment_shift` must be in [0, {min(self.input_size) // 2}), got {self.augment_shift}"
             )
-        if self.augment_shift and self.backbone == "dt":
-            raise ValueError(f"`augment_shift`={self.augment_shift} is for the image backbones, not `dt`")
-        if self.dt_return_scale <= 0:
-            raise ValueError(f"`dt_return_scale` must be > 0, got {self.dt_return_scale}")
+        for name in ("dt_return_scale", "travel_weight"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"`{name}` must be > 0, got {getattr(self, name)}")
         for stage in range(1, len(self.embed_dims)):
             # Patch merging concatenates 2x2 neighbours: the dim grows 4x (32 -> 128).
             if self.embed_dims[stage] != 4 * self.embed_dims[stage - 1]:
@@ -284,11 +285,11 @@ class SwinPlusConfig(PreTrainedConfig):
             raise ValueError(
                 f"`inference_head`={self.inference_head} but the model has {self.num_block_outputs} heads"
             )
-        for name, plain in (("action_lead", 0), ("n_obs_steps", 1)):
+        for name, plain in IMAGE_ONLY.items():
             if self.backbone == "dt" and getattr(self, name) != plain:
                 raise ValueError(
-                    f"`{name}`={getattr(self, name)} with backbone `dt`: the Decision Transformer reads its "
-                    f"own context of `dt_context` past frames and actions; leave it at {plain}"
+                    f"`{name}`={getattr(self, name)} is for the image backbones: the Decision Transformer "
+                    f"(`dt`) reads its own context of `dt_context` past frames and actions; leave it at {plain}"
                 )
 
     # ---- derived quantities -------------------------------------------------------------------
@@ -394,6 +395,6 @@ class SwinPlusConfig(PreTrainedConfig):
 
     @property
     def reward_delta_indices(self) -> list[int] | None:
-        if self.backbone != "dt":
-            return None
+        if self.backbone != "dt":  # the decision's reward and the next ones, for `travel_weight`
+            return list(range(self.travel_horizon)) if self.travel_weight != 1.0 else None
         return list(range(1 - self.dt_context, self.dt_return_horizon))

@@ -30,7 +30,7 @@ from .backbones import make_backbone
 from .configuration_swinplus import SwinPlusConfig
 from .model_card import make_model_card
 from .patch_embedding import Image
-from .training_extras import WeightAverage, load_average, random_shift
+from .training_extras import WeightAverage, load_average, random_shift, travel_weights
 
 __all__ = ["SwinPlusModel", "SwinPlusPolicy", "combine_heads"]
 
@@ -282,6 +282,10 @@ class SwinPlusPolicy(PreTrainedPolicy):
         if self.config.action_lead and (pad := batch.get(f"{ACTION}_is_pad")) is not None:
             # Within `action_lead` of an episode's end lerobot repeats the last press: no label.
             per_sample = per_sample * ~pad.reshape(-1)
+        if self.config.travel_weight != 1.0 and REWARD in batch:
+            reward = batch[REWARD].reshape(len(per_sample), -1).float()
+            pad = batch.get(f"{REWARD}_is_pad")
+            per_sample = per_sample * travel_weights(reward, pad, self.config.travel_weight)
         n = len(per_head)
         values = stats.tolist()
         info: dict[str, float] = {f"loss_h{k}": values[k] for k in range(n)}

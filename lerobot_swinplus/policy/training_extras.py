@@ -1,4 +1,4 @@
-"""Two additions to behaviour cloning that the paper does not have, each off by default:
+"""Three additions to behaviour cloning that the paper does not have, each off by default:
 
 * `random_shift`: image augmentation in training (`--policy.augment_shift=K`). Every sample is
   translated by its own integer offset in [-K, K] on both axes, the image's edge replicated, as DrQ
@@ -7,6 +7,9 @@
 * `WeightAverage`: an exponential moving average of the weights (`--policy.ema_decay=D`), updated after
   every optimiser step through lerobot-train's `policy.update()` hook, bias-corrected like Adam's
   moments, and saved beside the weights as `ema.safetensors`; `--policy.play_ema=true` plays it.
+* `travel_weights`: per-sample loss weights (`--policy.travel_weight=W`) that weigh the frames where
+  the expert travels, scoring nothing in the next `travel_horizon` decisions, W times the others.
+  The trace of a stalled life: the player walks corridors it had emptied until a ghost comes.
 """
 
 from __future__ import annotations
@@ -33,6 +36,16 @@ def random_shift(x: Tensor, pad: int, generator: torch.Generator | None = None) 
     padded = F.pad(x, (pad, pad, pad, pad), mode="replicate")
     offsets = torch.randint(0, 2 * pad + 1, (b, 2), generator=generator).tolist()
     return torch.stack([padded[i, :, oy : oy + h, ox : ox + w] for i, (oy, ox) in enumerate(offsets)])
+
+
+def travel_weights(reward: Tensor, pad: Tensor | None, weight: float) -> Tensor:
+    """`(B,)` loss weights, mean 1: `weight` where `reward` `(B, H)` (a decision's reward and the
+    next `H - 1`; `pad` `(B, H)` marks those past the episode's end) holds no points, 1 elsewhere.
+    The rescaling to mean 1 keeps the loss's scale, so only the mix of frames changes."""
+    if pad is not None:
+        reward = reward.masked_fill(pad.reshape(reward.shape).bool(), 0.0)
+    w = torch.where((reward > 0).any(1), 1.0, weight)
+    return w / w.mean()
 
 
 class WeightAverage:

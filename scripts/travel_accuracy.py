@@ -1,0 +1,99 @@
+"""Held-out accuracy split by what the expert is doing: travelling (no points in this decision and the
+next `K - 1`, the frames `--policy.travel_weight` weighs) or scoring. The mean head's argmax against
+the expert's press, on every `--every`-th frame of the episodes lerobot-train holds out; each
+checkpoint reads the same frames through its own preprocessor.
+
+    .venv/bin/python scripts/travel_accuracy.py runs/combo/data/round0 RUN/swinplus/seed*/train/checkpoints/last/pretrained_model
+
+Prints one line per checkpoint: the accuracy on all frames, then for each K on the travelling frames
+(and their share) and on the others.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import torch
+from lerobot.datasets import LeRobotDataset, LeRobotDatasetMetadata
+from lerobot.datasets.factory import resolve_delta_timestamps
+from lerobot.policies.factory import make_pre_post_processors
+from tqdm import tqdm
+
+from lerobot_swinplus.jobs.validation import heldout_episodes
+from lerobot_swinplus.policy.modeling_swinplus import SwinPlusPolicy, combine_heads
+
+
+def read_columns(root: Path, names: list[str]) -> dict[str, np.ndarray]:
+    """The dataset's non-image columns `names`, each `(N,)`, in frame order (no image decoded)."""
+    table = pa.concat_tables(
+        pq.read_table(f, columns=names) for f in sorted((root / "data").glob("*/*.parquet"))
+    )
+    return {n: np.asarray(table[n].to_pylist()).reshape(len(table), -1)[:, 0] for n in names}
+
+
+def travelling(rewards: np.ndarray, horizon: int) -> np.ndarray:
+    """`(T,)` bool for one episode's rewards `(T,)`: no points in decisions t .. t + horizon - 1 (those
+    past the episode's end do not count), the rule of `SwinPlusPolicy.travel_weights`."""
+    scored = np.concatenate([[0], np.cumsum(rewards > 0)])
+    t = np.arange(len(rewards))
+    return scored[np.minimum(t + horizon, len(rewards))] == scored[t]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("dataset_root", type=Path)
+    parser.add_argument("checkpoints", nargs="+")
+    parser.add_argument("--repo-id", default="local/mspacman")
+    parser.add_argument("--eval-split", type=float, default=0.1, help="lerobot-train's --dataset.eval_split")
+    parser.add_argument("--every", type=int, default=3, help="read every N-th held-out frame")
+    parser.add_argument("--horizons", default="15,30", help="K values, comma-separated")
+    args = parser.parse_args()
+    horizons = [int(k) for k in args.horizons.split(",")]
+
+    meta = LeRobotDatasetMetadata(args.repo_id, root=args.dataset_root)
+    columns = read_columns(args.dataset_root, ["next.reward", "episode_index", "index"])
+    rows: list[int] = []
+    flags: dict[int, list[np.ndarray]] = {k: [] for k in horizons}
+    for ep in heldout_episodes(meta, args.eval_split):
+        where = np.flatnonzero(columns["episode_index"] == ep)
+        keep = np.arange(0, len(where), args.every)
+        rows.extend(columns["index"][where][keep].tolist())
+        for k in horizons:
+            flags[k].append(travelling(columns["next.reward"][where], k)[keep])
+    travel = {k: np.concatenate(v) for k, v in flags.items()}
+
+    policies = [SwinPlusPolicy.from_pretrained(ck).eval() for ck in args.checkpoints]
+    pres = [
+        make_pre_post_processors(p.config, pretrained_path=ck)[0]
+        for p, ck in zip(policies, args.checkpoints, strict=True)
+    ]
+    dataset = LeRobotDataset(
+        args.repo_id,
+        root=args.dataset_root,
+        delta_timestamps=resolve_delta_timestamps(policies[0].config, meta),
+    )
+    correct: list[list[np.ndarray]] = [[] for _ in policies]
+    with torch.no_grad():
+        for lo in tqdm(range(0, len(rows), 64), desc="held-out frames", unit="batch"):
+            raw = torch.utils.data.default_collate([dataset[i] for i in rows[lo : lo + 64]])
+            for hits, policy, pre in zip(correct, policies, pres, strict=True):
+                batch = pre({key: v.clone() if torch.is_tensor(v) else v for key, v in raw.items()})
+                chosen = combine_heads(policy.head_logits(batch), "mean").argmax(-1).cpu()
+                hits.append((chosen == policy.targets(batch).cpu()).numpy())
+    for ck, hits in zip(args.checkpoints, correct, strict=True):
+        c = np.concatenate(hits)
+        line = f"{ck}: all {c.mean():.3f} ({len(c)} frames)"
+        for k in horizons:
+            f = travel[k]
+            line += f" | K={k}: travelling {c[f].mean():.3f} ({f.mean():.0%} of frames), others {c[~f].mean():.3f}"
+        print(line)
+
+
+if __name__ == "__main__":
+    main()
