@@ -15,12 +15,11 @@ seed whose two checkpoints played no common game seed, is an error.
 from __future__ import annotations
 
 import argparse
-import json
-from pathlib import Path
 
 import numpy as np
 
 from lerobot_swinplus.game.life_ends import CAUSES
+from lerobot_swinplus.jobs.table4.cells import read_cells
 from lerobot_swinplus.jobs.table4.claims import (
     AGREES,
     DETECTABLE,
@@ -37,12 +36,7 @@ WORDS = {AGREES: "recipe higher", DISAGREES: "recipe lower", UNSEPARATED: "not s
 
 def load_side(spec: str, label: str) -> list[dict]:
     """The cells of `RUN[:ROW]`, their `backbone` relabelled `label` so that two runs' rows pair."""
-    run, _, row = spec.partition(":")
-    row = row or "swinplus"
-    files = sorted(Path(run).glob(f"{row}/seed*/cell.json"))
-    if not files:
-        raise SystemExit(f"compare_cells: {spec!r} holds no {row}/seed*/cell.json")
-    return [{**json.loads(f.read_text()), "backbone": label} for f in files]
+    return [{**c, "backbone": label} for c in read_cells(spec, "compare_cells")[2]]
 
 
 def report(cells: list[dict]) -> list[str]:

@@ -26,6 +26,7 @@ import numpy as np
 from lerobot_swinplus.game import life_ends
 from lerobot_swinplus.game.episode_log import read_episode_logs
 from lerobot_swinplus.jobs.commands import eval_command, eval_scores, gather, run, side_by_side
+from lerobot_swinplus.jobs.table4.cells import read_cells
 from lerobot_swinplus.policy.configuration_swinplus import HEAD_CHOICES
 
 
@@ -78,15 +79,12 @@ def main() -> None:
     parser.add_argument("--seeds", default=None, help="training seeds to play (default: every cell)")
     parser.add_argument("--jobs", type=int, default=2)
     args = parser.parse_args()
-    run_name, _, row = args.source.partition(":")
-    row = row or "swinplus"
-    run_dir = Path(run_name)
-    cells = [json.loads(f.read_text()) for f in sorted(run_dir.glob(f"{row}/seed*/cell.json"))]
+    run_dir, row, cells = read_cells(args.source, "play_heads")
     if args.seeds:
         wanted = {int(s) for s in args.seeds.split(",")}
         cells = [c for c in cells if c["seed"] in wanted]
-    if not cells:
-        raise SystemExit(f"play_heads: {args.source!r} holds no {row}/seed*/cell.json to play")
+        if not cells:
+            raise SystemExit(f"play_heads: {args.source!r} holds no cell of training seeds {args.seeds}")
     with side_by_side(args.jobs, "play_heads") as pool:
         gather([pool.submit(play, c, run_dir, args.output / row / f"seed{c['seed']}", args) for c in cells])
 

@@ -419,6 +419,19 @@ def test_the_shift_off_row_is_optional_and_decided_when_it_ran(tmp_path: Path) -
     assert "- swinplus-noshift: seed 1:" in text and "shifts act as augmentation" in text
 
 
+def test_read_cells_takes_the_row_of_a_run_in_seed_order(tmp_path: Path) -> None:
+    """`RUN[:ROW]`, as scripts/compare_cells.py and scripts/play_heads.py read it: row `swinplus`
+    unless named, every seed folder's cell, and an exit that names the tool when the row has none."""
+    for row, seed in [("swinplus", 2), ("swinplus", 1), ("vit", 1)]:
+        (tmp_path / row / f"seed{seed}").mkdir(parents=True)
+        (tmp_path / row / f"seed{seed}" / "cell.json").write_text(json.dumps(cell(row, seed, 0.5, [1.0])))
+    run_dir, row, cells = table4_cells.read_cells(str(tmp_path), "tool")
+    assert (run_dir, row, [c["seed"] for c in cells]) == (tmp_path, "swinplus", [1, 2])
+    assert [c["backbone"] for c in table4_cells.read_cells(f"{tmp_path}:vit", "tool")[2]] == ["vit"]
+    with pytest.raises(SystemExit, match="tool: .*holds no swin/seed"):
+        table4_cells.read_cells(f"{tmp_path}:swin", "tool")
+
+
 def test_compare_cells_pairs_seeds_and_sums_the_life_ends_of_the_paired_cells() -> None:
     """scripts/compare_cells.py: the paired difference over the shared training seeds, and what ended
     the lives summed over those cells only; no life-end table when a side's cell predates the field."""

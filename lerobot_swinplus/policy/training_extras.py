@@ -8,8 +8,8 @@
   every optimiser step through lerobot-train's `policy.update()` hook, bias-corrected like Adam's
   moments, and saved beside the weights as `ema.safetensors`; `--policy.play_ema=true` plays it.
 * `travel_weights`: per-sample loss weights (`--policy.travel_weight=W`) that weigh the frames where
-  the expert travels, scoring nothing in the next `travel_horizon` decisions, W times the others.
-  The trace of a stalled life: the player walks corridors it had emptied until a ghost comes.
+  the expert travels, scoring nothing in the next `travel_horizon` decisions, W times the others;
+  aimed at the stalled lives (`game/life_ends.py`), where the player walks emptied corridors.
 """
 
 from __future__ import annotations

@@ -129,6 +129,18 @@ def record(args: argparse.Namespace, relative: str, obj: dict) -> None:
         write_json_atomic(copy, obj)
 
 
+def read_cells(spec: str, tool: str) -> tuple[Path, str, list[dict]]:
+    """The run folder, row and finished cells of `RUN[:ROW]` (row `swinplus` by default): a
+    `swinplus-table4` output, or the records it keeps under `docs/results/`, in seed-folder order.
+    Exits naming `tool` and the spec when the row has no cell."""
+    run_dir, _, row = spec.partition(":")
+    row = row or "swinplus"
+    files = sorted(Path(run_dir).glob(f"{row}/seed*/cell.json"))
+    if not files:
+        raise SystemExit(f"{tool}: {spec!r} holds no {row}/seed*/cell.json")
+    return Path(run_dir), row, [json.loads(f.read_text()) for f in files]
+
+
 def games_pool(args: argparse.Namespace) -> int | None:
     """Every game's `--env.max_pool_frames`: an explicit `--max-pool-frames` (it wins over an AGC root),
     else `commands.screen_pool`'s (1 for an AGC release; None, the env's default, for a recording)."""
