@@ -27,7 +27,7 @@ from lerobot_swinplus.game import life_ends
 from lerobot_swinplus.game.episode_log import read_episode_logs
 from lerobot_swinplus.jobs.commands import eval_command, eval_scores, gather, run, side_by_side
 from lerobot_swinplus.jobs.table4.cells import read_cells
-from lerobot_swinplus.policy.configuration_swinplus import HEAD_CHOICES
+from lerobot_swinplus.policy.action_choice import HEAD_CHOICES
 
 
 def head_heldout(cell: dict, head: str) -> float:

@@ -15,32 +15,25 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-import pyarrow as pa
-import pyarrow.parquet as pq
+import pandas as pd
 import torch
 from lerobot.datasets import LeRobotDataset, LeRobotDatasetMetadata
 from lerobot.datasets.factory import resolve_delta_timestamps
 from lerobot.policies.factory import make_pre_post_processors
 from tqdm import tqdm
 
+from lerobot_swinplus.jobs.table4.cells import frame_labels
 from lerobot_swinplus.jobs.validation import heldout_episodes
 from lerobot_swinplus.policy.modeling_swinplus import SwinPlusPolicy, combine_heads
+from lerobot_swinplus.policy.training_extras import travelling
 
 
-def read_columns(root: Path, names: list[str]) -> dict[str, np.ndarray]:
-    """The dataset's non-image columns `names`, each `(N,)`, in frame order (no image decoded)."""
-    table = pa.concat_tables(
-        pq.read_table(f, columns=names) for f in sorted((root / "data").glob("*/*.parquet"))
-    )
-    return {n: np.asarray(table[n].to_pylist()).reshape(len(table), -1)[:, 0] for n in names}
-
-
-def travelling(rewards: np.ndarray, horizon: int) -> np.ndarray:
-    """`(T,)` bool for one episode's rewards `(T,)`: no points in decisions t .. t + horizon - 1 (those
-    past the episode's end do not count), the rule of `SwinPlusPolicy.travel_weights`."""
-    scored = np.concatenate([[0], np.cumsum(rewards > 0)])
-    t = np.arange(len(rewards))
-    return scored[np.minimum(t + horizon, len(rewards))] == scored[t]
+def episode_travelling(rewards: np.ndarray, horizon: int) -> np.ndarray:
+    """`(T,)` bool for one episode's rewards `(T,)`: `training_extras.travelling` on each decision's
+    window of `horizon` rewards, those past the episode's end padded, as lerobot's delta indices pad."""
+    ahead = np.arange(len(rewards))[:, None] + np.arange(horizon)[None]  # (T, H)
+    window = rewards[np.minimum(ahead, len(rewards) - 1)]
+    return travelling(torch.from_numpy(window), torch.from_numpy(ahead >= len(rewards))).numpy()
 
 
 def main() -> None:
@@ -57,15 +50,15 @@ def main() -> None:
     horizons = [int(k) for k in args.horizons.split(",")]
 
     meta = LeRobotDatasetMetadata(args.repo_id, root=args.dataset_root)
-    columns = read_columns(args.dataset_root, ["next.reward", "episode_index", "index"])
+    columns = pd.concat(frame_labels(args.dataset_root, ("next.reward", "episode_index", "index")))
     rows: list[int] = []
     flags: dict[int, list[np.ndarray]] = {k: [] for k in horizons}
     for ep in heldout_episodes(meta, args.eval_split):
-        where = np.flatnonzero(columns["episode_index"] == ep)
+        where = np.flatnonzero(columns["episode_index"].to_numpy() == ep)
         keep = np.arange(0, len(where), args.every)
-        rows.extend(columns["index"][where][keep].tolist())
+        rows.extend(columns["index"].to_numpy()[where][keep].tolist())
         for k in horizons:
-            flags[k].append(travelling(columns["next.reward"][where], k)[keep])
+            flags[k].append(episode_travelling(columns["next.reward"].to_numpy()[where], k)[keep])
     travel = {k: np.concatenate(v) for k, v in flags.items()}
 
     policies = [SwinPlusPolicy.from_pretrained(ck).eval() for ck in args.checkpoints]

@@ -38,13 +38,18 @@ def random_shift(x: Tensor, pad: int, generator: torch.Generator | None = None) 
     return torch.stack([padded[i, :, oy : oy + h, ox : ox + w] for i, (oy, ox) in enumerate(offsets)])
 
 
-def travel_weights(reward: Tensor, pad: Tensor | None, weight: float) -> Tensor:
-    """`(B,)` loss weights, mean 1: `weight` where `reward` `(B, H)` (a decision's reward and the
-    next `H - 1`; `pad` `(B, H)` marks those past the episode's end) holds no points, 1 elsewhere.
-    The rescaling to mean 1 keeps the loss's scale, so only the mix of frames changes."""
+def travelling(reward: Tensor, pad: Tensor | None) -> Tensor:
+    """`(B,)` bool: `reward` `(B, H)` (a decision's reward and the next `H - 1`; `pad` `(B, H)` marks
+    those past the episode's end, which do not count) holds no points."""
     if pad is not None:
         reward = reward.masked_fill(pad.reshape(reward.shape).bool(), 0.0)
-    w = torch.where((reward > 0).any(1), 1.0, weight)
+    return ~(reward > 0).any(1)
+
+
+def travel_weights(reward: Tensor, pad: Tensor | None, weight: float) -> Tensor:
+    """`(B,)` loss weights, mean 1: `weight` on the `travelling` samples of `reward` `(B, H)`, 1
+    elsewhere. The rescaling to mean 1 keeps the loss's scale, so only the mix of frames changes."""
+    w = torch.where(travelling(reward, pad), weight, 1.0)
     return w / w.mean()
 
 

@@ -152,13 +152,18 @@ def cell_flags(args: argparse.Namespace, row: str) -> tuple[str, ...]:
     return policy_args(args.policy_recipe, row) + args.row_extra.get(row, ())
 
 
-def frame_labels(root: Path) -> list[pd.DataFrame]:
-    """Each parquet file's frames (in file order) as `episode_index`, `frame_index` and `action`
-    (int64, the class index), read without their images."""
+def frame_labels(
+    root: Path, columns: tuple[str, ...] = ("episode_index", "frame_index", "action")
+) -> list[pd.DataFrame]:
+    """Each parquet file's frames (in file order) as `columns`, read without their images; a column of
+    one-element arrays (`action`, `next.reward`) holds their elements, `action` as int64 class indices."""
     labels = []
     for f in sorted((root / "data").rglob("*.parquet")):
-        df = pd.read_parquet(f, columns=["episode_index", "frame_index", "action"])
-        df["action"] = np.array([np.ravel(a)[0] for a in df["action"]], dtype=np.int64)
+        df = pd.read_parquet(f, columns=list(columns))
+        for name in df.select_dtypes("object").columns:
+            df[name] = np.array([np.ravel(a)[0] for a in df[name]])
+        if "action" in df:
+            df["action"] = df["action"].astype(np.int64)
         labels.append(df)
     return labels
 
