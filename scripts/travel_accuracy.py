@@ -1,12 +1,14 @@
 """Held-out accuracy split by what the expert is doing: travelling (no points in this decision and the
-next `K - 1`, the frames `--policy.travel_weight` weighs) or scoring. The mean head's argmax against
+next `K - 1`, the frames `--policy.travel_weight` weighs) or scoring; and changing its press (a
+keyframe: the press differs from the decision before, the frames `--policy.keyframe_weight` weighs)
+or holding it. The mean head's argmax against
 the expert's press, on every `--every`-th frame of the episodes lerobot-train holds out; each
 checkpoint reads the same frames through its own preprocessor.
 
     .venv/bin/python scripts/travel_accuracy.py runs/combo/data/round0 RUN/swinplus/seed*/train/checkpoints/last/pretrained_model
 
-Prints one line per checkpoint: the accuracy on all frames, then for each K on the travelling frames
-(and their share) and on the others.
+Prints one line per checkpoint: the accuracy on all frames, on the keyframes (and their share) and the
+others, and how often at a keyframe it chose the press of the decision before (copying it), then for each K on the travelling frames (and their share) and on the others.
 """
 
 from __future__ import annotations
@@ -50,16 +52,23 @@ def main() -> None:
     horizons = [int(k) for k in args.horizons.split(",")]
 
     meta = LeRobotDatasetMetadata(args.repo_id, root=args.dataset_root)
-    columns = pd.concat(frame_labels(args.dataset_root, ("next.reward", "episode_index", "index")))
+    columns = pd.concat(frame_labels(args.dataset_root, ("next.reward", "action", "episode_index", "index")))
     rows: list[int] = []
     flags: dict[int, list[np.ndarray]] = {k: [] for k in horizons}
+    keys: list[np.ndarray] = []
+    before: list[np.ndarray] = []  # the press of the decision before (the first decision's own)
     for ep in heldout_episodes(meta, args.eval_split):
         where = np.flatnonzero(columns["episode_index"].to_numpy() == ep)
         keep = np.arange(0, len(where), args.every)
         rows.extend(columns["index"].to_numpy()[where][keep].tolist())
+        press = np.stack(columns["action"].to_numpy()[where]).reshape(-1)
+        keys.append(np.concatenate([[False], press[1:] != press[:-1]])[keep])
+        before.append(np.concatenate([press[:1], press[:-1]])[keep])
         for k in horizons:
             flags[k].append(episode_travelling(columns["next.reward"].to_numpy()[where], k)[keep])
     travel = {k: np.concatenate(v) for k, v in flags.items()}
+    key = np.concatenate(keys)
+    previous = np.concatenate(before)
 
     policies = [SwinPlusPolicy.from_pretrained(ck).eval() for ck in args.checkpoints]
     pres = [
@@ -72,16 +81,21 @@ def main() -> None:
         delta_timestamps=resolve_delta_timestamps(policies[0].config, meta),
     )
     correct: list[list[np.ndarray]] = [[] for _ in policies]
+    presses: list[list[np.ndarray]] = [[] for _ in policies]
     with torch.no_grad():
         for lo in tqdm(range(0, len(rows), 64), desc="held-out frames", unit="batch"):
             raw = torch.utils.data.default_collate([dataset[i] for i in rows[lo : lo + 64]])
-            for hits, policy, pre in zip(correct, policies, pres, strict=True):
+            for hits, chosen_all, policy, pre in zip(correct, presses, policies, pres, strict=True):
                 batch = pre({key: v.clone() if torch.is_tensor(v) else v for key, v in raw.items()})
                 chosen = combine_heads(policy.head_logits(batch), "mean").argmax(-1).cpu()
                 hits.append((chosen == policy.targets(batch).cpu()).numpy())
-    for ck, hits in zip(args.checkpoints, correct, strict=True):
+                chosen_all.append(chosen.numpy())
+    for ck, hits, chosen_all in zip(args.checkpoints, correct, presses, strict=True):
         c = np.concatenate(hits)
+        kept = np.concatenate(chosen_all)[key] == previous[key]
         line = f"{ck}: all {c.mean():.3f} ({len(c)} frames)"
+        line += f" | keyframes {c[key].mean():.3f} ({key.mean():.0%} of frames), others {c[~key].mean():.3f}"
+        line += f" (on {kept.mean():.0%} of the keyframes it keeps the press before)"
         for k in horizons:
             f = travel[k]
             line += f" | K={k}: travelling {c[f].mean():.3f} ({f.mean():.0%} of frames), others {c[~f].mean():.3f}"

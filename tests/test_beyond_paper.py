@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import torch
 from lerobot.datasets import LeRobotDatasetMetadata
-from lerobot_fixtures import SMALL, make_config, make_mspacman_dataset, run_cli
+from lerobot_fixtures import SMALL, make_config, make_mspacman_dataset, play_frames, run_cli
 from safetensors.torch import load_file
 
 from lerobot_swinplus import SwinPlusPolicy
@@ -20,7 +20,13 @@ from lerobot_swinplus.policy.processor_swinplus import (
     make_swinplus_pre_post_processors,
     sample_dataset_frames,
 )
-from lerobot_swinplus.policy.training_extras import EMA_FILE, WeightAverage, random_shift, travel_weights
+from lerobot_swinplus.policy.training_extras import (
+    EMA_FILE,
+    WeightAverage,
+    keyframe_weights,
+    random_shift,
+    travel_weights,
+)
 
 
 @pytest.mark.parametrize(
@@ -39,6 +45,8 @@ from lerobot_swinplus.policy.training_extras import EMA_FILE, WeightAverage, ran
         ({"travel_weight": 0.0}, "travel_weight"),
         ({"travel_weight": 2.0, "backbone": "dt"}, "travel_weight"),
         ({"travel_horizon": 0}, "travel_horizon"),
+        ({"keyframe_weight": -1.0}, "keyframe_weight"),
+        ({"keyframe_weight": 3.0, "backbone": "dt"}, "keyframe_weight"),
     ],
 )
 def test_invalid_values_name_the_field(kwargs: dict, field: str) -> None:
@@ -77,6 +85,45 @@ def test_travel_weight_weighs_the_frames_without_points_ahead(tmp_path: Path) ->
         weighted, _ = policy.forward(batch, reduction="none")
         policy.config.travel_weight = 1.0
         unweighted, _ = policy.forward(batch, reduction="none")
+    torch.testing.assert_close(weighted, unweighted * weights)
+
+
+def test_keyframe_weight_weighs_the_frames_where_the_press_changes(tmp_path: Path) -> None:
+    """With `keyframe_weight`, lerobot's action delta indices give each frame the press before its own;
+    a frame whose press differs from it weighs `keyframe_weight`, an episode's first frame never (its
+    press before is padding), the batch's weights rescaled to mean 1; the label stays the frame's own
+    press, as in the source recording, frame by frame."""
+    from lerobot.datasets import LeRobotDataset
+    from lerobot.datasets.factory import resolve_delta_timestamps
+    from lerobot.policies.factory import make_policy, make_pre_post_processors
+
+    make_mspacman_dataset(tmp_path / "ds", n_frames=48, n_episodes=2)
+    _, source, _ = play_frames(48)  # the presses the dataset was written from
+    starts = {0, 24}
+    key = [t not in starts and source[t] != source[t - 1] for t in range(48)]
+    assert any(key) and any(source[t] != source[t - 1] for t in starts - {0}), "fixture has no test case"
+    assert make_config().action_delta_indices is None
+    cfg = make_config(keyframe_weight=3.0)
+    assert cfg.action_delta_indices == [-1, 0]
+    meta = LeRobotDatasetMetadata("local/mspacman", root=tmp_path / "ds")
+    before = LeRobotDataset(
+        "local/mspacman", root=tmp_path / "ds", delta_timestamps=resolve_delta_timestamps(cfg, meta)
+    )
+    policy = make_policy(cfg, ds_meta=meta).eval()
+    pre, _ = make_pre_post_processors(cfg, dataset_stats=meta.stats)
+    batch = pre(torch.utils.data.default_collate([before[i] for i in range(48)]))
+    assert policy.targets(batch).tolist() == source.tolist()
+    weights = keyframe_weights(batch["action"].reshape(48, 2), batch["action_is_pad"], 3.0)
+    expected = torch.tensor([3.0 if k else 1.0 for k in key])
+    torch.testing.assert_close(weights, expected / expected.mean())
+    with torch.no_grad():
+        weighted, _ = policy.forward(batch, reduction="none")
+        policy.config.keyframe_weight = 1.0
+        own = {**batch, "action": batch["action"][:, -1]}  # the labels alone, as without keyframe_weight
+        unweighted, _ = policy.forward(own, reduction="none")
+        policy.config.travel_weight = 2.0  # the rewards were not read: refused, not trained unweighted
+        with pytest.raises(ValueError, match="next.reward"):
+            policy.forward({k: v for k, v in own.items() if not k.startswith("next.reward")})
     torch.testing.assert_close(weighted, unweighted * weights)
 
 

@@ -23,16 +23,15 @@ COMPILE_MODES = ("default", "reduce-overhead", "max-autotune", "max-autotune-no-
 # The Preprocessor's background: the paper's per-pixel median, or the empty board (every pellet eaten).
 BACKGROUNDS = ("median", "empty")
 # Fields of the image backbones, and the value `dt` needs them at.
-IMAGE_ONLY = {"action_lead": 0, "n_obs_steps": 1, "augment_shift": 0, "travel_weight": 1.0}
+IMAGE_ONLY = dict(action_lead=0, n_obs_steps=1, augment_shift=0, travel_weight=1.0, keyframe_weight=1.0)
 POSITIVE_INTS = ("vit_dim", "vit_heads", "dt_context", "dt_dim", "dt_heads", "dt_return_horizon")
 POSITIVE_INTS += ("background_frames", "n_obs_steps", "max_pool_frames", "travel_horizon")
 
 
 def _pair(name: str, value: Any) -> tuple[int, int]:
-    if not (isinstance(value, list | tuple) and len(value) == 2 and all(isinstance(v, int) for v in value)):
-        raise ValueError(f"`{name}` must be a pair of ints (height, width), got {value!r}")
-    if min(value) < 1:
-        raise ValueError(f"`{name}` must be positive, got {value!r}")
+    pair = isinstance(value, list | tuple) and len(value) == 2 and all(isinstance(v, int) for v in value)
+    if not pair or min(value) < 1:
+        raise ValueError(f"`{name}` must be a pair of positive ints (height, width), got {value!r}")
     return int(value[0]), int(value[1])
 
 
@@ -104,6 +103,8 @@ class SwinPlusConfig(PreTrainedConfig):
             never in play. Not for `dt`. See `training_extras.random_shift`.
         travel_weight, travel_horizon: loss weight of the frames whose next `travel_horizon` rewards hold no
             points, against 1 (1.0, the paper's, reads no rewards); not for `dt`. See `training_extras`.
+        keyframe_weight: loss weight of the frames whose press differs from the decision before's, against
+            1 (1.0, the paper's, reads only the labelled press); not for `dt`.
         ema_decay: keep an exponential moving average of the weights with this decay per step
             (0 = none), saved as `ema.safetensors` beside the weights.
         play_ema: load `ema.safetensors` instead of the trained weights (in lerobot-eval:
@@ -176,6 +177,7 @@ class SwinPlusConfig(PreTrainedConfig):
     augment_shift: int = 0
     travel_weight: float = 1.0
     travel_horizon: int = 15
+    keyframe_weight: float = 1.0
     ema_decay: float = 0.0
     play_ema: bool = False
     reverse_margin: float = 0.0
@@ -217,9 +219,7 @@ class SwinPlusConfig(PreTrainedConfig):
                 f"`embed_dims`, `depths` and `num_heads` need one entry per stage, got "
                 f"{self.embed_dims!r}, {self.depths!r}, {self.num_heads!r}"
             )
-        for (h, p), axis in zip(
-            zip(self.input_size, self.patch_size, strict=True), ("height", "width"), strict=True
-        ):
+        for h, p, axis in zip(self.input_size, self.patch_size, ("height", "width"), strict=True):
             if h % p:
                 raise ValueError(
                     f"`patch_size` {self.patch_size} must divide `input_size` {self.input_size} "
@@ -248,7 +248,7 @@ class SwinPlusConfig(PreTrainedConfig):
             raise ValueError(
                 f"`augment_shift` must be in [0, {min(self.input_size) // 2}), got {self.augment_shift}"
             )
-        for name in ("dt_return_scale", "travel_weight"):
+        for name in ("dt_return_scale", "travel_weight", "keyframe_weight"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"`{name}` must be > 0, got {getattr(self, name)}")
         for stage in range(1, len(self.embed_dims)):
@@ -353,10 +353,8 @@ class SwinPlusConfig(PreTrainedConfig):
                 f"image feature `{self.image_key}` must be ({self.in_channels}, H, W), got {tuple(shape)}"
             )
         act = self.action_feature
-        if act is None:
-            raise ValueError("swinplus needs an `action` output feature")
-        if act.type is not FeatureType.ACTION or tuple(act.shape) != (1,):
-            raise ValueError(f"the `action` feature must have shape (1,), got {tuple(act.shape)}")
+        if act is None or act.type is not FeatureType.ACTION or tuple(act.shape) != (1,):
+            raise ValueError(f"swinplus needs an `action` output feature of shape (1,), got {act}")
         if self.num_classes < 2:
             raise ValueError(f"`action_names` must list at least 2 classes, got {self.action_names!r}")
 
@@ -391,6 +389,8 @@ class SwinPlusConfig(PreTrainedConfig):
     def action_delta_indices(self) -> list[int] | None:
         if self.backbone == "dt":
             return self.context_indices
+        if self.keyframe_weight != 1.0:  # the labelled press and the one before it
+            return [self.action_lead - 1, self.action_lead]
         return [self.action_lead] if self.action_lead else None
 
     @property

@@ -30,7 +30,7 @@ from .backbones import make_backbone
 from .configuration_swinplus import SwinPlusConfig
 from .model_card import make_model_card
 from .patch_embedding import Image
-from .training_extras import WeightAverage, load_average, random_shift, travel_weights
+from .training_extras import WeightAverage, load_average, loss_weights, random_shift
 
 __all__ = ["SwinPlusModel", "SwinPlusPolicy", "combine_heads"]
 
@@ -248,10 +248,10 @@ class SwinPlusPolicy(PreTrainedPolicy):
         return self.model(*self.model_inputs(batch))
 
     def targets(self, batch: dict[str, Tensor]) -> Tensor:
-        """`(B,)` int64 class labels: the action arrives as `(B, 1)` or `(1, B)`; for `dt` as
-        `(B, K, 1)`, whose last step is the current one."""
+        """`(B,)` int64 class labels: the action arrives as `(B, 1)` or `(1, B)`; as `(B, K, 1)` or
+        `(B, K)` for `dt` and with `keyframe_weight` (the press before the label), the last the label."""
         action = batch[ACTION]
-        if self.config.backbone == "dt":
+        if self.config.backbone == "dt" or self.config.keyframe_weight != 1.0:
             return action.reshape(action.shape[0], -1)[:, -1].long()
         return action.reshape(-1).long()
 
@@ -281,11 +281,9 @@ class SwinPlusPolicy(PreTrainedPolicy):
         per_sample = (self.head_weights[:, None] * per_head).sum(0)  # (B,)
         if self.config.action_lead and (pad := batch.get(f"{ACTION}_is_pad")) is not None:
             # Within `action_lead` of an episode's end lerobot repeats the last press: no label.
-            per_sample = per_sample * ~pad.reshape(-1)
-        if self.config.travel_weight != 1.0 and REWARD in batch:
-            reward = batch[REWARD].reshape(len(per_sample), -1).float()
-            pad = batch.get(f"{REWARD}_is_pad")
-            per_sample = per_sample * travel_weights(reward, pad, self.config.travel_weight)
+            per_sample = per_sample * ~pad.reshape(len(per_sample), -1)[:, -1]
+        if (weights := loss_weights(self.config, batch, len(per_sample))) is not None:
+            per_sample = per_sample * weights
         n = len(per_head)
         values = stats.tolist()
         info: dict[str, float] = {f"loss_h{k}": values[k] for k in range(n)}

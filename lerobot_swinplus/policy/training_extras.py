@@ -10,14 +10,19 @@
 * `travel_weights`: per-sample loss weights (`--policy.travel_weight=W`) that weigh the frames where
   the expert travels, scoring nothing in the next `travel_horizon` decisions, W times the others;
   aimed at the stalled lives (`game/life_ends.py`), where the player walks emptied corridors.
+* `keyframe_weights`: the same for the frames where the expert changes its press
+  (`--policy.keyframe_weight=W`), against copying the press of the frame before, which the stacked
+  frames show (the copycat problem, Wen et al. 2020).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import torch
 import torch.nn.functional as F
+from lerobot.utils.constants import ACTION, REWARD
 from safetensors.torch import load_file, save_file
 from torch import Tensor, nn
 
@@ -51,6 +56,39 @@ def travel_weights(reward: Tensor, pad: Tensor | None, weight: float) -> Tensor:
     elsewhere. The rescaling to mean 1 keeps the loss's scale, so only the mix of frames changes."""
     w = torch.where(travelling(reward, pad), weight, 1.0)
     return w / w.mean()
+
+
+def keyframes(action: Tensor, pad: Tensor | None) -> Tensor:
+    """`(B,)` bool: the labelled press `action[:, 1]` differs from the one before it, `action[:, 0]`
+    (`(B, 2)`); where that one is before the episode's start (`pad[:, 0]`) nothing changed."""
+    changed = action[:, 0] != action[:, 1]
+    return changed if pad is None else changed & ~pad.reshape(action.shape).bool()[:, 0]
+
+
+def keyframe_weights(action: Tensor, pad: Tensor | None, weight: float) -> Tensor:
+    """`(B,)` loss weights, mean 1: `weight` on the `keyframes` of `action` `(B, 2)`, 1 elsewhere."""
+    w = torch.where(keyframes(action, pad), weight, 1.0)
+    return w / w.mean()
+
+
+def loss_weights(config: Any, batch: dict[str, Tensor], n: int) -> Tensor | None:
+    """`(n,)` per-sample loss weights of a training batch, mean 1, or None where both weights are 1:
+    the product of `travel_weights` and `keyframe_weights` as `config` asks, rescaled."""
+    w = None
+    if config.travel_weight != 1.0:
+        if REWARD not in batch:
+            raise ValueError(
+                f"`travel_weight`={config.travel_weight} needs the dataset's `{REWARD}` feature, which "
+                f"the batch lacks (it has {sorted(batch)})"
+            )
+        reward = batch[REWARD].reshape(n, -1).float()
+        w = travel_weights(reward, batch.get(f"{REWARD}_is_pad"), config.travel_weight)
+    if config.keyframe_weight != 1.0:
+        presses = keyframe_weights(
+            batch[ACTION].reshape(n, -1), batch.get(f"{ACTION}_is_pad"), config.keyframe_weight
+        )
+        w = presses if w is None else w * presses / (w * presses).mean()
+    return w
 
 
 class WeightAverage:
