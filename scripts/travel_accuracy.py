@@ -14,6 +14,7 @@ others, and how often at a keyframe it chose the press of the decision before (c
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -57,6 +58,7 @@ def main() -> None:
     flags: dict[int, list[np.ndarray]] = {k: [] for k in horizons}
     keys: list[np.ndarray] = []
     before: list[np.ndarray] = []  # the press of the decision before (the first decision's own)
+    labels: list[np.ndarray] = []
     for ep in heldout_episodes(meta, args.eval_split):
         where = np.flatnonzero(columns["episode_index"].to_numpy() == ep)
         keep = np.arange(0, len(where), args.every)
@@ -64,11 +66,13 @@ def main() -> None:
         press = np.stack(columns["action"].to_numpy()[where]).reshape(-1)
         keys.append(np.concatenate([[False], press[1:] != press[:-1]])[keep])
         before.append(np.concatenate([press[:1], press[:-1]])[keep])
+        labels.append(press[keep])
         for k in horizons:
             flags[k].append(episode_travelling(columns["next.reward"].to_numpy()[where], k)[keep])
     travel = {k: np.concatenate(v) for k, v in flags.items()}
     key = np.concatenate(keys)
     previous = np.concatenate(before)
+    label = np.concatenate(labels)
 
     policies = [SwinPlusPolicy.from_pretrained(ck).eval() for ck in args.checkpoints]
     pres = [
@@ -78,21 +82,22 @@ def main() -> None:
     dataset = LeRobotDataset(
         args.repo_id,
         root=args.dataset_root,
-        delta_timestamps=resolve_delta_timestamps(policies[0].config, meta),
+        # The frames' contexts; the labels come from the columns (a `keyframe_weight` checkpoint's
+        # config would add the press before to the batch).
+        delta_timestamps=resolve_delta_timestamps(replace(policies[0].config, keyframe_weight=1.0), meta),
     )
-    correct: list[list[np.ndarray]] = [[] for _ in policies]
     presses: list[list[np.ndarray]] = [[] for _ in policies]
     with torch.no_grad():
         for lo in tqdm(range(0, len(rows), 64), desc="held-out frames", unit="batch"):
             raw = torch.utils.data.default_collate([dataset[i] for i in rows[lo : lo + 64]])
-            for hits, chosen_all, policy, pre in zip(correct, presses, policies, pres, strict=True):
+            for chosen_all, policy, pre in zip(presses, policies, pres, strict=True):
                 batch = pre({key: v.clone() if torch.is_tensor(v) else v for key, v in raw.items()})
                 chosen = combine_heads(policy.head_logits(batch), "mean").argmax(-1).cpu()
-                hits.append((chosen == policy.targets(batch).cpu()).numpy())
                 chosen_all.append(chosen.numpy())
-    for ck, hits, chosen_all in zip(args.checkpoints, correct, presses, strict=True):
-        c = np.concatenate(hits)
-        kept = np.concatenate(chosen_all)[key] == previous[key]
+    for ck, chosen_all in zip(args.checkpoints, presses, strict=True):
+        chosen = np.concatenate(chosen_all)
+        c = chosen == label
+        kept = chosen[key] == previous[key]
         line = f"{ck}: all {c.mean():.3f} ({len(c)} frames)"
         line += f" | keyframes {c[key].mean():.3f} ({key.mean():.0%} of frames), others {c[~key].mean():.3f}"
         line += f" (on {kept.mean():.0%} of the keyframes it keeps the press before)"

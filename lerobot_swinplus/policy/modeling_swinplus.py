@@ -248,12 +248,14 @@ class SwinPlusPolicy(PreTrainedPolicy):
         return self.model(*self.model_inputs(batch))
 
     def targets(self, batch: dict[str, Tensor]) -> Tensor:
-        """`(B,)` int64 class labels: the action arrives as `(B, 1)` or `(1, B)`; as `(B, K, 1)` or
-        `(B, K)` for `dt` and with `keyframe_weight` (the press before the label), the last the label."""
-        action = batch[ACTION]
-        if self.config.backbone == "dt" or self.config.keyframe_weight != 1.0:
-            return action.reshape(action.shape[0], -1)[:, -1].long()
-        return action.reshape(-1).long()
+        """`(B,)` int64 class labels. The action arrives as `(B, 1)`, or `(1, B)` (lerobot's processor
+        gives a collated `(B,)` a batch axis), or with K steps as `(B, K)` or `(B, K, 1)`: `dt`'s
+        context, or the press before the label for `keyframe_weight`. The last step is the label."""
+        action, n = batch[ACTION], batch[self.config.image_key].shape[0]
+        k = self.config.dt_context if self.config.backbone == "dt" else 1 + (self.config.keyframe_weight != 1)
+        if action.numel() != n * k:
+            raise ValueError(f"expected {k} action(s) per sample, got action shape {tuple(action.shape)}")
+        return action.reshape(n, -1)[:, -1].long()
 
     def head_terms(self, inputs: tuple[Tensor, ...], target: Tensor) -> tuple[Tensor, Tensor]:
         """The step's tensor work: per-head cross-entropies `(heads, B)` and the logged statistics
@@ -272,8 +274,6 @@ class SwinPlusPolicy(PreTrainedPolicy):
     def forward(self, batch: dict[str, Tensor], reduction: str = "mean") -> tuple[Tensor, dict[str, float]]:
         inputs = self.model_inputs(batch)
         target = self.targets(batch)
-        if target.numel() != inputs[0].shape[0]:
-            raise ValueError(f"expected one action per sample, got action shape {tuple(batch[ACTION].shape)}")
         if self.config.backbone == "dt" and self.training:
             # inputs[1] holds the returns-to-go (B, K); the current step's is the last.
             self.target_return.copy_(torch.maximum(self.target_return, inputs[1][:, -1].detach().max()))
