@@ -121,6 +121,8 @@ def test_keyframe_weight_weighs_the_frames_where_the_press_changes(tmp_path: Pat
         policy.config.keyframe_weight = 1.0
         own = {**batch, "action": batch["action"][:, -1]}  # the labels alone, as without keyframe_weight
         unweighted, _ = policy.forward(own, reduction="none")
+        with pytest.raises(ValueError, match=r"expected 1 action\(s\) per sample"):
+            policy.forward(batch)  # two presses per sample where the config asks for one
         policy.config.travel_weight = 2.0  # the rewards were not read: refused, not trained unweighted
         with pytest.raises(ValueError, match="next.reward"):
             policy.forward({k: v for k, v in own.items() if not k.startswith("next.reward")})

@@ -11,8 +11,9 @@
   the expert travels, scoring nothing in the next `travel_horizon` decisions, W times the others;
   aimed at the stalled lives (`game/life_ends.py`), where the player walks emptied corridors.
 * `keyframe_weights`: the same for the frames where the expert changes its press
-  (`--policy.keyframe_weight=W`), against copying the press of the frame before, which the stacked
-  frames show (the copycat problem, Wen et al. 2020).
+  (`--policy.keyframe_weight=W`), against copying the press before, which the motion between the
+  stacked frames shows (the copycat problem of Wen et al. 2020; a plain form of their 2021 keyframe
+  weighting). `loss_weights` combines the two as the config asks.
 """
 
 from __future__ import annotations
