@@ -1,14 +1,14 @@
 """Held-out accuracy split by what the expert is doing: travelling (no points in this decision and the
 next `K - 1`, the frames `--policy.travel_weight` weighs) or scoring; and changing its press (a
 keyframe: the press differs from the decision before, the frames `--policy.keyframe_weight` weighs)
-or holding it. The mean head's argmax against
-the expert's press, on every `--every`-th frame of the episodes lerobot-train holds out; each
-checkpoint reads the same frames through its own preprocessor.
+or holding it. The mean head's argmax against the expert's press, on every `--every`-th frame of the
+episodes lerobot-train holds out; each checkpoint reads the same frames through its own preprocessor.
 
     .venv/bin/python scripts/travel_accuracy.py runs/combo/data/round0 RUN/swinplus/seed*/train/checkpoints/last/pretrained_model
 
-Prints one line per checkpoint: the accuracy on all frames, on the keyframes (and their share) and the
-others, and how often at a keyframe it chose the press of the decision before (copying it), then for each K on the travelling frames (and their share) and on the others.
+Prints one line per checkpoint: the accuracy on all frames; on the keyframes (and their share) and the
+others, and on how many keyframes it chose the press of the decision before (copying it); then for
+each K on the travelling frames (and their share) and on the others.
 """
 
 from __future__ import annotations
@@ -56,7 +56,7 @@ def main() -> None:
     columns = pd.concat(frame_labels(args.dataset_root, ("next.reward", "action", "episode_index", "index")))
     rows: list[int] = []
     flags: dict[int, list[np.ndarray]] = {k: [] for k in horizons}
-    keys: list[np.ndarray] = []
+    changes: list[np.ndarray] = []
     before: list[np.ndarray] = []  # the press of the decision before (the first decision's own)
     labels: list[np.ndarray] = []
     for ep in heldout_episodes(meta, args.eval_split):
@@ -64,13 +64,13 @@ def main() -> None:
         keep = np.arange(0, len(where), args.every)
         rows.extend(columns["index"].to_numpy()[where][keep].tolist())
         press = np.stack(columns["action"].to_numpy()[where]).reshape(-1)
-        keys.append(np.concatenate([[False], press[1:] != press[:-1]])[keep])
+        changes.append(np.concatenate([[False], press[1:] != press[:-1]])[keep])
         before.append(np.concatenate([press[:1], press[:-1]])[keep])
         labels.append(press[keep])
         for k in horizons:
             flags[k].append(episode_travelling(columns["next.reward"].to_numpy()[where], k)[keep])
     travel = {k: np.concatenate(v) for k, v in flags.items()}
-    key = np.concatenate(keys)
+    keyframe = np.concatenate(changes)
     previous = np.concatenate(before)
     label = np.concatenate(labels)
 
@@ -97,9 +97,10 @@ def main() -> None:
     for ck, chosen_all in zip(args.checkpoints, presses, strict=True):
         chosen = np.concatenate(chosen_all)
         c = chosen == label
-        kept = chosen[key] == previous[key]
+        kept = chosen[keyframe] == previous[keyframe]
         line = f"{ck}: all {c.mean():.3f} ({len(c)} frames)"
-        line += f" | keyframes {c[key].mean():.3f} ({key.mean():.0%} of frames), others {c[~key].mean():.3f}"
+        line += f" | keyframes {c[keyframe].mean():.3f} ({keyframe.mean():.0%} of frames)"
+        line += f", others {c[~keyframe].mean():.3f}"
         line += f" (on {kept.mean():.0%} of the keyframes it keeps the press before)"
         for k in horizons:
             f = travel[k]
