@@ -28,7 +28,7 @@ from tqdm import tqdm
 from lerobot_swinplus.jobs.table4.cells import frame_labels
 from lerobot_swinplus.jobs.validation import heldout_episodes
 from lerobot_swinplus.policy.modeling_swinplus import SwinPlusPolicy, combine_heads
-from lerobot_swinplus.policy.training_extras import travelling
+from lerobot_swinplus.policy.training_extras import keyframes, travelling
 
 
 def episode_travelling(rewards: np.ndarray, horizon: int) -> np.ndarray:
@@ -56,23 +56,24 @@ def main() -> None:
     columns = pd.concat(frame_labels(args.dataset_root, ("next.reward", "action", "episode_index", "index")))
     rows: list[int] = []
     flags: dict[int, list[np.ndarray]] = {k: [] for k in horizons}
-    changes: list[np.ndarray] = []
     before: list[np.ndarray] = []  # the press of the decision before (the first decision's own)
     labels: list[np.ndarray] = []
+    episode, index, action, reward = (
+        columns[c].to_numpy() for c in ("episode_index", "index", "action", "next.reward")
+    )
     for ep in heldout_episodes(meta, args.eval_split):
-        where = np.flatnonzero(columns["episode_index"].to_numpy() == ep)
+        where = np.flatnonzero(episode == ep)
         keep = np.arange(0, len(where), args.every)
-        rows.extend(columns["index"].to_numpy()[where][keep].tolist())
-        press = np.stack(columns["action"].to_numpy()[where]).reshape(-1)
-        changes.append(np.concatenate([[False], press[1:] != press[:-1]])[keep])
+        rows.extend(index[where][keep].tolist())
+        press = action[where]
         before.append(np.concatenate([press[:1], press[:-1]])[keep])
         labels.append(press[keep])
         for k in horizons:
-            flags[k].append(episode_travelling(columns["next.reward"].to_numpy()[where], k)[keep])
+            flags[k].append(episode_travelling(reward[where], k)[keep])
     travel = {k: np.concatenate(v) for k, v in flags.items()}
-    keyframe = np.concatenate(changes)
-    previous = np.concatenate(before)
-    label = np.concatenate(labels)
+    previous, label = np.concatenate(before), np.concatenate(labels)
+    # The rule `keyframe_weight` trains with; a first decision's press before is its own: no change.
+    keyframe = keyframes(torch.from_numpy(np.stack([previous, label], 1)), None).numpy()
 
     policies = [SwinPlusPolicy.from_pretrained(ck).eval() for ck in args.checkpoints]
     pres = [

@@ -13,7 +13,7 @@ from lerobot.datasets import LeRobotDatasetMetadata
 from lerobot_fixtures import SMALL, make_config, make_mspacman_dataset, play_frames, run_cli
 from safetensors.torch import load_file
 
-from lerobot_swinplus import SwinPlusPolicy
+from lerobot_swinplus import SwinPlusConfig, SwinPlusPolicy
 from lerobot_swinplus.policy.action_choice import choose, opposite_classes
 from lerobot_swinplus.policy.processor_swinplus import (
     compute_background,
@@ -54,14 +54,26 @@ def test_invalid_values_name_the_field(kwargs: dict, field: str) -> None:
         make_config(**kwargs)
 
 
-def test_travel_weight_weighs_the_frames_without_points_ahead(tmp_path: Path) -> None:
-    """With `travel_weight`, lerobot's reward delta indices give each frame its own reward and the next
-    `travel_horizon - 1` within its episode; a frame whose window holds no points weighs `travel_weight`
-    against 1 for the others, the batch's weights rescaled to mean 1. At 1.0 no rewards are read."""
+def training_batch(root: Path, cfg: SwinPlusConfig) -> tuple[SwinPlusPolicy, dict]:
+    """The policy `make_policy` builds from `cfg` for the dataset at `root`, and all of that dataset's
+    frames as one preprocessed batch, read with the delta indices lerobot-train reads for `cfg`."""
     from lerobot.datasets import LeRobotDataset
     from lerobot.datasets.factory import resolve_delta_timestamps
     from lerobot.policies.factory import make_policy, make_pre_post_processors
 
+    meta = LeRobotDatasetMetadata("local/mspacman", root=root)
+    dataset = LeRobotDataset(
+        "local/mspacman", root=root, delta_timestamps=resolve_delta_timestamps(cfg, meta)
+    )
+    policy = make_policy(cfg, ds_meta=meta).eval()
+    pre, _ = make_pre_post_processors(cfg, dataset_stats=meta.stats)
+    return policy, pre(torch.utils.data.default_collate([dataset[i] for i in range(len(dataset))]))
+
+
+def test_travel_weight_weighs_the_frames_without_points_ahead(tmp_path: Path) -> None:
+    """With `travel_weight`, lerobot's reward delta indices give each frame its own reward and the next
+    `travel_horizon - 1` within its episode; a frame whose window holds no points weighs `travel_weight`
+    against 1 for the others, the batch's weights rescaled to mean 1. At 1.0 no rewards are read."""
     rewards = np.zeros(24, np.float32)
     rewards[[2, 12]] = 10.0  # 12 opens the second episode: frames 9-11 of the first see no points
     make_mspacman_dataset(tmp_path / "ds", n_frames=24, n_episodes=2, rewards=rewards)
@@ -71,13 +83,7 @@ def test_travel_weight_weighs_the_frames_without_points_ahead(tmp_path: Path) ->
     assert make_config().reward_delta_indices is None
     cfg = make_config(travel_weight=3.0, travel_horizon=4)
     assert cfg.reward_delta_indices == [0, 1, 2, 3]
-    meta = LeRobotDatasetMetadata("local/mspacman", root=tmp_path / "ds")
-    ahead = LeRobotDataset(
-        "local/mspacman", root=tmp_path / "ds", delta_timestamps=resolve_delta_timestamps(cfg, meta)
-    )
-    policy = make_policy(cfg, ds_meta=meta).eval()
-    pre, _ = make_pre_post_processors(cfg, dataset_stats=meta.stats)
-    batch = pre(torch.utils.data.default_collate([ahead[i] for i in range(24)]))
+    policy, batch = training_batch(tmp_path / "ds", cfg)
     weights = travel_weights(batch["next.reward"], batch["next.reward_is_pad"], 3.0)
     expected = torch.tensor([3.0 if t else 1.0 for t in travel])
     torch.testing.assert_close(weights, expected / expected.mean())
@@ -93,10 +99,6 @@ def test_keyframe_weight_weighs_the_frames_where_the_press_changes(tmp_path: Pat
     a frame whose press differs from it weighs `keyframe_weight`, an episode's first frame never (its
     press before is padding), the batch's weights rescaled to mean 1; the label stays the frame's own
     press, as in the source recording, frame by frame."""
-    from lerobot.datasets import LeRobotDataset
-    from lerobot.datasets.factory import resolve_delta_timestamps
-    from lerobot.policies.factory import make_policy, make_pre_post_processors
-
     make_mspacman_dataset(tmp_path / "ds", n_frames=48, n_episodes=2)
     _, source, _ = play_frames(48)  # the presses the dataset was written from
     starts = {0, 24}
@@ -105,13 +107,7 @@ def test_keyframe_weight_weighs_the_frames_where_the_press_changes(tmp_path: Pat
     assert make_config().action_delta_indices is None
     cfg = make_config(keyframe_weight=3.0)
     assert cfg.action_delta_indices == [-1, 0]
-    meta = LeRobotDatasetMetadata("local/mspacman", root=tmp_path / "ds")
-    before = LeRobotDataset(
-        "local/mspacman", root=tmp_path / "ds", delta_timestamps=resolve_delta_timestamps(cfg, meta)
-    )
-    policy = make_policy(cfg, ds_meta=meta).eval()
-    pre, _ = make_pre_post_processors(cfg, dataset_stats=meta.stats)
-    batch = pre(torch.utils.data.default_collate([before[i] for i in range(48)]))
+    policy, batch = training_batch(tmp_path / "ds", cfg)
     assert policy.targets(batch).tolist() == source.tolist()
     weights = keyframe_weights(batch["action"].reshape(48, 2), batch["action_is_pad"], 3.0)
     expected = torch.tensor([3.0 if k else 1.0 for k in key])

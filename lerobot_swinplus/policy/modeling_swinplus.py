@@ -250,9 +250,10 @@ class SwinPlusPolicy(PreTrainedPolicy):
     def targets(self, batch: dict[str, Tensor]) -> Tensor:
         """`(B,)` int64 class labels. The action arrives as `(B, 1)`, or `(1, B)` (lerobot's processor
         gives a collated `(B,)` a batch axis), or with K steps as `(B, K)` or `(B, K, 1)`: `dt`'s
-        context, or the press before the label for `keyframe_weight`. The last step is the label."""
+        context, or the press before the label for `keyframe_weight`. The last step is the label;
+        K is the number of action delta indices the config asks lerobot for (1 without any)."""
         action, n = batch[ACTION], batch[self.config.image_key].shape[0]
-        k = self.config.dt_context if self.config.backbone == "dt" else 1 + (self.config.keyframe_weight != 1)
+        k = len(self.config.action_delta_indices or [0])
         if action.numel() != n * k:
             raise ValueError(f"expected {k} action(s) per sample, got action shape {tuple(action.shape)}")
         return action.reshape(n, -1)[:, -1].long()
