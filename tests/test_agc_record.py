@@ -176,6 +176,8 @@ def test_pooling_changes_the_screens_not_the_labels(tmp_path: Path) -> None:
     assert differ > STEPS // 4
     with pytest.raises(ValueError, match="--max-pool-frames must be in"):
         record(GAME, 1, tmp_path / "bad", max_pool_frames=5, **kw)
+    with pytest.raises(ValueError, match="--late must be in"):
+        record(GAME, 1, tmp_path / "bad", late=2.0, **kw)
 
 
 def test_ids_append_refuse_and_overwrite(tmp_path: Path) -> None:

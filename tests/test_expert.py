@@ -11,6 +11,7 @@ import pytest
 from lerobot_swinplus.game.expert import mspacman_ram as ram_map
 from lerobot_swinplus.game.expert.episodes import (
     EXPERT,
+    LATE,
     NOISE,
     POLICY,
     expert_actor,
@@ -164,11 +165,35 @@ def test_noise_presses_random_buttons_and_keeps_expert_labels() -> None:
     assert all(d.action == d.label for d in decisions if d.actor == EXPERT and d.label is not None)
 
 
+def test_late_holds_the_press_before_where_the_expert_changes_it() -> None:
+    """`late`: where the expert's label differs from the last press, the last press is held (actor
+    `late`) with that probability; every other labelled state is pressed as labelled. A held press
+    draws again at the next decision, so a turn comes one decision late or more."""
+    env = make_env()
+    decisions = list(run_episode(env, labelled_actor(LookaheadPlanner(), 2, late=0.5), 2, 300))
+    env.close()
+    before, changes, late, runs, run = 0, 0, 0, [], 0  # `before`: the actor starts with class 0 held
+    for d in decisions:
+        if d.label is not None and d.label != before:
+            changes += 1
+        if d.actor == LATE:
+            assert d.label is not None and d.action == before != d.label
+            late, run = late + 1, run + 1
+        else:
+            assert d.actor == EXPERT and d.action == (before if d.label is None else d.label)
+            runs, run = runs + [run] * bool(run), 0
+        before = d.action
+    assert 0.25 < late / changes < 0.75, (late, changes)
+    assert max(runs) >= 2  # some turns come more than one decision late
+
+
 def test_bad_arguments() -> None:
     with pytest.raises(ValueError, match="beta"):
         labelled_actor(LookaheadPlanner(), 0, beta=0.5)  # nobody else to act
     with pytest.raises(ValueError, match="noise"):
         labelled_actor(LookaheadPlanner(), 0, noise=1.5)
+    with pytest.raises(ValueError, match="late must be in"):
+        labelled_actor(LookaheadPlanner(), 0, late=-0.1)
     with pytest.raises(ValueError, match="shallow_depth"):
         LookaheadPlanner(depth=2, shallow_depth=3)
 

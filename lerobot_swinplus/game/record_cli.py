@@ -59,6 +59,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--noise", type=float, default=0.0, help="probability of a random press instead (default 0)"
     )
     p.add_argument(
+        "--late",
+        type=float,
+        default=0.0,
+        help="probability of holding the press before where the expert changes it (default 0)",
+    )
+    p.add_argument(
         "--keep-frozen",
         action="store_true",
         help="label frozen boards with the held press instead of NOOP (an ablation; default off)",
@@ -128,6 +134,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 noop_max=args.noop_max,
                 noop_phases=_phases(args.noop_phases),
                 noise=args.noise,
+                late=args.late,
                 policy=args.policy,
                 beta=beta,
                 keep_frozen=args.keep_frozen,

@@ -15,8 +15,10 @@ decision k-1 earned, its score the running total, as in AGC. A last row holds th
 terminal flag (1 at game over, 0 when `--max-steps` cut it) and NOOP: the rewards add up to the score.
 
 Who pressed: the expert, unless `--policy CKPT --beta B` (DAgger, Ross et al. 2011: the checkpoint's
-choice with probability 1 - B) or `--noise E` (a uniformly random button with probability E,
-DART-style: the states leave the expert's path, the labels stay the expert's). Presses and actors go to
+choice with probability 1 - B), `--noise E` (a uniformly random button with probability E,
+DART-style: the states leave the expert's path, the labels stay the expert's) or `--late P` (where
+the expert changes its press, the press before is held with probability P: a late turn, labelled by
+the expert). Presses and actors go to
 `DEMO_ROOT/actors/mspacman/<id>.csv` (`frame,actor,action`; replaying them reproduces the screens).
 
 Episodes play `AtariEnv` under the evaluation protocol (sticky actions 0.25 unless `--sticky`; each
@@ -91,6 +93,7 @@ class RecordSettings:
     noop_max: int = DEFAULT_NOOP_MAX
     noop_phases: tuple[int, ...] = ALL_PHASES
     noise: float = 0.0
+    late: float = 0.0
     policy: str | None = None
     beta: float = 1.0
     keep_frozen: bool = False
@@ -104,6 +107,8 @@ class RecordSettings:
             raise ValueError(f"--max-pool-frames must be in [1, --frame-skip], got {self.max_pool_frames}")
         if not 0.0 <= self.noise <= 1.0:
             raise ValueError(f"--noise must be in [0, 1], got {self.noise}")
+        if not 0.0 <= self.late <= 1.0:
+            raise ValueError(f"--late must be in [0, 1], got {self.late}")
         if not 0.0 <= self.beta <= 1.0:
             raise ValueError(f"--beta must be in [0, 1], got {self.beta}")
         if self.beta < 1.0 and self.policy is None:
@@ -201,7 +206,7 @@ class Recorder:
         sdir.mkdir(parents=True)
         if self.player is not None:
             self.player.reset()
-        actor = labelled_actor(self.planner, seed, other=self.player, beta=s.beta, noise=s.noise)
+        actor = labelled_actor(self.planner, seed, other=self.player, beta=s.beta, noise=s.noise, late=s.late)
         noop = noop_frames_for(seed, s.noop_max, s.noop_phases)
         rows: list[AgcRow] = []
         pressed: list[tuple[int, str, int]] = []
@@ -263,6 +268,7 @@ class Recorder:
             "actors": dict(sorted(Counter(a for _, a, _ in pressed).items())),
             "noop_frames": noop,
             "noise": s.noise,
+            "late": s.late,
             "max_pool_frames": s.max_pool_frames,
             "policy": s.policy,
             "beta": s.beta,
@@ -308,6 +314,7 @@ def record(
     noop_max: int = DEFAULT_NOOP_MAX,
     noop_phases: Sequence[int] = ALL_PHASES,
     noise: float = 0.0,
+    late: float = 0.0,
     policy: str | Path | None = None,
     beta: float = 1.0,
     keep_frozen: bool = False,
@@ -329,6 +336,8 @@ def record(
         noop_max: longest no-op start, in emulator frames.
         noop_phases: the phases (start length mod 4) a no-op start may have; see `noop_frames_for`.
         noise: probability that a random button replaces a press.
+        late: probability that the press before is held where the expert changes it (see
+            `labelled_actor`).
         policy, beta: DAgger; the checkpoint acts with probability 1 - beta.
         keep_frozen: label frozen boards with the press that was held instead of NOOP (the old
             behaviour, kept for the ablation in docs/quality.md).
@@ -350,6 +359,7 @@ def record(
         noop_max=noop_max,
         noop_phases=tuple(int(p) for p in noop_phases),
         noise=noise,
+        late=late,
         policy=None if policy is None else str(policy),
         beta=beta,
         keep_frozen=keep_frozen,
