@@ -18,8 +18,8 @@ Who pressed: the expert, unless `--policy CKPT --beta B` (DAgger, Ross et al. 20
 choice with probability 1 - B), `--noise E` (a uniformly random button with probability E,
 DART-style: the states leave the expert's path, the labels stay the expert's) or `--late P` (where
 the expert changes its press, the press before is held with probability P: a late turn, labelled by
-the expert). Presses and actors go to
-`DEMO_ROOT/actors/mspacman/<id>.csv` (`frame,actor,action`; replaying them reproduces the screens).
+the expert). Presses and actors go to `DEMO_ROOT/actors/mspacman/<id>.csv` (`frame,actor,action`;
+replaying them reproduces the screens).
 
 Episodes play `AtariEnv` under the evaluation protocol (sticky actions 0.25 unless `--sticky`; each
 screen is the env's observation, pooled over `--max-pool-frames`), episode e with seed `--seed + e`,
@@ -101,16 +101,11 @@ class RecordSettings:
     def validate(self) -> None:
         if self.game not in SUPPORTED_GAMES:
             raise ValueError(f"no expert for game {self.game!r}; supported: {', '.join(SUPPORTED_GAMES)}")
-        if not 0.0 <= self.sticky <= 1.0:
-            raise ValueError(f"--sticky must be in [0, 1], got {self.sticky}")
+        for flag in ("sticky", "noise", "late", "beta"):
+            if not 0.0 <= (p := getattr(self, flag)) <= 1.0:
+                raise ValueError(f"--{flag} must be in [0, 1], got {p}")
         if not 1 <= self.max_pool_frames <= self.frame_skip:
             raise ValueError(f"--max-pool-frames must be in [1, --frame-skip], got {self.max_pool_frames}")
-        if not 0.0 <= self.noise <= 1.0:
-            raise ValueError(f"--noise must be in [0, 1], got {self.noise}")
-        if not 0.0 <= self.late <= 1.0:
-            raise ValueError(f"--late must be in [0, 1], got {self.late}")
-        if not 0.0 <= self.beta <= 1.0:
-            raise ValueError(f"--beta must be in [0, 1], got {self.beta}")
         if self.beta < 1.0 and self.policy is None:
             raise ValueError(f"--beta {self.beta} needs --policy CKPT (the agent that acts otherwise)")
         if self.policy is not None and not (Path(self.policy) / "config.json").is_file():
@@ -336,8 +331,7 @@ def record(
         noop_max: longest no-op start, in emulator frames.
         noop_phases: the phases (start length mod 4) a no-op start may have; see `noop_frames_for`.
         noise: probability that a random button replaces a press.
-        late: probability that the press before is held where the expert changes it (see
-            `labelled_actor`).
+        late: probability that the press before is held where the expert changes it (`labelled_actor`).
         policy, beta: DAgger; the checkpoint acts with probability 1 - beta.
         keep_frozen: label frozen boards with the press that was held instead of NOOP (the old
             behaviour, kept for the ablation in docs/quality.md).
