@@ -27,7 +27,6 @@ import numpy as np
 
 from lerobot_swinplus.game.atari_env import AtariEnv
 from lerobot_swinplus.game.expert import mspacman_ram as ram_map
-from lerobot_swinplus.game.expert.maze import slot_of
 from lerobot_swinplus.game.expert.planner import DEATH_PENALTY, HEADING_BONUS, REVERSE, LookaheadPlanner
 from lerobot_swinplus.game.play import PolicyPlayer
 
@@ -37,27 +36,14 @@ LOOK_BACK = 8  # decisions before the last playable one
 def press_values(
     planner: LookaheadPlanner, ale: ale_py.ALEInterface, screen: np.ndarray
 ) -> np.ndarray | None:
-    """`(4,)` rollout values of UP, RIGHT, LEFT, DOWN at `planner.depth`, or None on a frozen board.
-
-    `LookaheadPlanner.choose` without its tie-breaks and its shallow depth away from ghosts (the
-    planner's source is left as it is: it keys the shipped baseline scores). A press into walls all
-    along the path repeats the heading's rollout, so it gets the heading's value.
-    """
-    ram = ale.getRAM()
-    moving = ram[ram_map.MOVING_BYTES].tobytes()
-    still = planner._previous_moving is None or moving == planner._previous_moving
-    planner._previous_moving = moving
-    state = ale.cloneState()
-    if still and planner._no_action_matters(state):
+    """`(4,)` values of UP, RIGHT, LEFT, DOWN as `LookaheadPlanner.choose` weighs them, at
+    `planner.depth` everywhere and without its tie-breaks, or None on a frozen board. A press into
+    walls all along the path repeats the heading's rollout, so it gets the heading's value."""
+    found = planner.press_values(ale, screen, depth=planner.depth)
+    if found is None:
         return None
-    maze = planner._maze_for(screen)
-    slot = slot_of(*ram_map.player_xy(ram))
-    heading = ram_map.HEADING_TO_PAPER.get(int(ram[ram_map.PLAYER_HEADING]), 0)
-    start = (int(ram[ram_map.PLAYER_X]), int(ram[ram_map.PLAYER_Y]))
-    values = np.full(4, np.nan)
-    for a in planner._useful_actions(maze, slot, heading, planner.depth):
-        values[a] = planner._rollout_value(maze, state, a, planner.depth, ale.lives(), start)
-    values[np.isnan(values)] = values[heading]
+    values, heading = found
+    values[np.isinf(values)] = values[heading]
     values[heading] += HEADING_BONUS
     return values
 

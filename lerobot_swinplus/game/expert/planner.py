@@ -125,6 +125,25 @@ class LookaheadPlanner:
             real_ale: the emulator of the game being played (its state is cloned, not changed).
             screen: its current `(210, 160, 3)` uint8 RGB screen.
         """
+        found = self.press_values(real_ale, screen)
+        if found is None:
+            return None
+        values, heading = found
+        values[heading] += HEADING_BONUS
+        values += TIE_NOISE * self._rng.random(len(values))
+        return int(np.argmax(values))
+
+    def press_values(
+        self, real_ale: ale_py.ALEInterface, screen: np.ndarray, depth: int | None = None
+    ) -> tuple[np.ndarray, int] | None:
+        """The rollout value of each press and the heading's paper index, before `choose` adds the
+        heading bonus and the tie-breaks; None when no action can change the game.
+
+        Returns `(n_actions,)` values, -inf for a press not tried (into walls all along the path, its
+        rollout would repeat the heading's). Call once per decision, in order: it remembers the state
+        to tell a frozen board. `depth`: look-ahead decisions, by default `depth` near a ghost and
+        `shallow_depth` elsewhere.
+        """
         ram = real_ale.getRAM()
         moving = ram[ram_map.MOVING_BYTES].tobytes()
         # The first state of an episode has no predecessor: test it like a still one.
@@ -135,18 +154,16 @@ class LookaheadPlanner:
             return None
         maze = self._maze_for(screen)
         slot = slot_of(*ram_map.player_xy(ram))
-        near = self._ghost_near(maze, ram, slot)
+        if depth is None:
+            depth = self.depth if self._ghost_near(maze, ram, slot) else self.shallow_depth
         heading = ram_map.HEADING_TO_PAPER.get(int(ram[ram_map.PLAYER_HEADING]), 0)
-        depth = self.depth if near else self.shallow_depth
         lives = real_ale.lives()
         start_xy = (int(ram[ram_map.PLAYER_X]), int(ram[ram_map.PLAYER_Y]))
         values = np.full(len(self._actions), -np.inf)
         for a in self._useful_actions(maze, slot, heading, depth):
             values[a] = self._rollout_value(maze, state, a, depth, lives, start_xy)
         self.plans += 1
-        values[heading] += HEADING_BONUS
-        values += TIE_NOISE * self._rng.random(len(values))
-        return int(np.argmax(values))
+        return values, heading
 
     def _no_action_matters(self, state: ale_py.ALEState) -> bool:
         """Whether one decision of each button leads to the same RAM (inputs are being ignored)."""
