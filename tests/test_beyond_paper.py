@@ -23,6 +23,7 @@ from lerobot_swinplus.policy.processor_swinplus import (
 from lerobot_swinplus.policy.training_extras import (
     EMA_FILE,
     WeightAverage,
+    drop_history,
     keyframe_weights,
     random_shift,
     travel_weights,
@@ -47,6 +48,9 @@ from lerobot_swinplus.policy.training_extras import (
         ({"travel_horizon": 0}, "travel_horizon"),
         ({"keyframe_weight": -1.0}, "keyframe_weight"),
         ({"keyframe_weight": 3.0, "backbone": "dt"}, "keyframe_weight"),
+        ({"history_dropout": 1.0, "n_obs_steps": 2}, "history_dropout"),
+        ({"history_dropout": 0.5}, "history_dropout"),  # one frame: no history to drop
+        ({"history_dropout": 0.5, "backbone": "dt"}, "history_dropout"),
     ],
 )
 def test_invalid_values_name_the_field(kwargs: dict, field: str) -> None:
@@ -205,9 +209,20 @@ def test_random_shift_translates_each_sample_and_its_stacked_frames_together() -
     assert len(set(offsets)) > 1  # the samples move independently
 
 
+def test_drop_history_replaces_a_samples_earlier_frames_by_its_current_one() -> None:
+    x = torch.rand(400, 9, 6, 5)  # three stacked 3-channel frames per sample
+    out = drop_history(x, 3, 0.3, torch.Generator().manual_seed(0))
+    assert torch.equal(drop_history(x, 3, 0.0), x) and torch.equal(drop_history(x[:, :3], 1, 0.9), x[:, :3])
+    still = torch.tensor([torch.equal(o, s[6:].repeat(3, 1, 1)) for o, s in zip(out, x, strict=True)])
+    kept = torch.tensor([torch.equal(o, s) for o, s in zip(out, x, strict=True)])
+    assert bool((still ^ kept).all())  # each sample is one or the other, whole
+    assert torch.equal(out[:, 6:], x[:, 6:])  # the current frame is never touched
+    assert 0.2 < still.float().mean() < 0.4
+
+
 def test_augmentation_only_in_training() -> None:
     torch.manual_seed(0)
-    policy = SwinPlusPolicy(make_config(n_obs_steps=2, augment_shift=4))
+    policy = SwinPlusPolicy(make_config(n_obs_steps=2, augment_shift=4, history_dropout=0.5))
     batch = {"observation.image": torch.rand(4, 2, 3, 252, 234)}
     flat = batch["observation.image"].flatten(1, 2)
     policy.train()
@@ -243,6 +258,7 @@ def test_lerobot_train_saves_the_average_and_eval_can_play_it(mspacman_dataset: 
             "--policy.type=swinplus",
             "--policy.ema_decay=0.5",
             "--policy.augment_shift=4",
+            "--policy.history_dropout=0.5",
             "--policy.background=empty",
             "--policy.n_obs_steps=2",
             "--dataset.repo_id=local/mspacman",

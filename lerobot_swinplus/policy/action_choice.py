@@ -1,4 +1,4 @@
-"""From the heads' logits to the press: which heads are read, and how a class is chosen from them.
+"""From the heads' logits to the press: the classes, which heads are read, how a class is chosen.
 
 `choose` takes the argmax (or a draw from the softmax) of the combined logits. With a reverse margin
 it adds hysteresis: a press that reverses the game's last one (LEFT after RIGHT, UP after DOWN) is
@@ -20,6 +20,24 @@ HEAD_CHOICES = ("mean", "first", "last", "0", "1", "2", "3", "4", "5")
 # from their softmax (torch's generator, which lerobot-eval seeds with --seed).
 ACTION_SELECTIONS = ("argmax", "sample")
 OPPOSITE_NAMES = {"UP": "DOWN", "DOWN": "UP", "LEFT": "RIGHT", "RIGHT": "LEFT"}
+
+
+def class_names(action: dict | None) -> list[str]:
+    """The action set in class-index order, from a dataset's `action` feature spec (int64, shape (1,),
+    `names`), with what is wrong with it where it is not one."""
+    if action is None:
+        raise ValueError("the dataset has no `action` feature")
+    dtype = action.get("dtype")
+    if dtype not in ("int64", "int32"):
+        raise ValueError(f"swinplus needs an integer class-index `action` feature, got dtype {dtype!r}")
+    if tuple(action.get("shape", ())) != (1,):
+        raise ValueError(f"the `action` feature must have shape (1,), got {action.get('shape')}")
+    names = action.get("names")
+    if isinstance(names, dict):  # some datasets nest names per axis
+        names = next(iter(names.values()))
+    if not names:
+        raise ValueError("the `action` feature needs `names` (the action set in class-index order)")
+    return [str(n) for n in names]
 
 
 def combine_heads(logits: list[Tensor], choice: str) -> Tensor:

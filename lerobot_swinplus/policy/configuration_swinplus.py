@@ -9,7 +9,7 @@ from lerobot.configs import FeatureType, NormalizationMode, PreTrainedConfig
 from lerobot.optim.schedulers import CosineDecayWithWarmupSchedulerConfig
 from lerobot.utils.constants import ACTION
 
-from .action_choice import ACTION_SELECTIONS, HEAD_CHOICES
+from .action_choice import ACTION_SELECTIONS, HEAD_CHOICES, class_names
 from .optim_swinplus import FusedAdamWConfig, cosine_schedule
 from .patch_embedding import TOKEN_NORMS
 
@@ -93,6 +93,8 @@ class SwinPlusConfig(PreTrainedConfig):
         n_obs_steps: frames the image backbones see (the current one last), stacked along the channels
             (1 = the paper's): in training from lerobot's delta indices, in play from a queue that
             `select_action` keeps (cleared by `reset`). One frame shows no motion; `dt` has `dt_context`.
+        history_dropout: in training, the share of samples whose earlier frames are replaced by the
+            current one (a still board), against copying the motion; `training_extras.drop_history`.
         action_lead: train each frame on the expert's press this many decisions later (lerobot's action
             delta index; 0 = that frame's press); K = 1 scored less (docs/quality.md rows 20, 20a).
         patch_stem, patch_hidden: nonlinear layers in the `swinplus` Patch Encoder (0 = none, the paper's):
@@ -178,6 +180,7 @@ class SwinPlusConfig(PreTrainedConfig):
     travel_weight: float = 1.0
     travel_horizon: int = 15
     keyframe_weight: float = 1.0
+    history_dropout: float = 0.0
     ema_decay: float = 0.0
     play_ema: bool = False
     reverse_margin: float = 0.0
@@ -266,9 +269,11 @@ class SwinPlusConfig(PreTrainedConfig):
                 f"`reverse_margin`={self.reverse_margin} needs `action_selection`='argmax', got "
                 f"{self.action_selection!r}"
             )
+        if self.history_dropout and self.n_obs_steps < 2:
+            raise ValueError(f"`history_dropout`={self.history_dropout} needs `n_obs_steps` >= 2 (a history)")
         if (self.patch_stem or self.patch_hidden) and self.backbone != "swinplus":
             raise ValueError(f"`patch_stem`, `patch_hidden` need backbone `swinplus`, got {self.backbone!r}")
-        for name in ("dropout", "ema_decay", "scheduler_warmup"):
+        for name in ("dropout", "ema_decay", "scheduler_warmup", "history_dropout"):
             if not 0.0 <= getattr(self, name) < 1.0:
                 raise ValueError(f"`{name}` must be in [0, 1), got {getattr(self, name)}")
         for name, choices in (
@@ -327,20 +332,7 @@ class SwinPlusConfig(PreTrainedConfig):
     # ---- lerobot hooks ------------------------------------------------------------------------
     def set_dataset_feature_metadata(self, features: dict[str, dict]) -> None:
         """Called by `make_policy` with the dataset's feature spec: take the action set from it."""
-        action = features.get(ACTION)
-        if action is None:
-            raise ValueError("the dataset has no `action` feature")
-        dtype = action.get("dtype")
-        if dtype not in ("int64", "int32"):
-            raise ValueError(f"swinplus needs an integer class-index `action` feature, got dtype {dtype!r}")
-        if tuple(action.get("shape", ())) != (1,):
-            raise ValueError(f"the `action` feature must have shape (1,), got {action.get('shape')}")
-        names = action.get("names")
-        if isinstance(names, dict):  # some datasets nest names per axis
-            names = next(iter(names.values()))
-        if not names:
-            raise ValueError("the `action` feature needs `names` (the action set in class-index order)")
-        self.action_names = [str(n) for n in names]
+        self.action_names = class_names(features.get(ACTION))
 
     def validate_features(self) -> None:
         if not self.image_features:

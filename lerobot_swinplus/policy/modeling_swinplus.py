@@ -30,7 +30,7 @@ from .backbones import make_backbone
 from .configuration_swinplus import SwinPlusConfig
 from .model_card import make_model_card
 from .patch_embedding import Image
-from .training_extras import WeightAverage, load_average, loss_weights, random_shift
+from .training_extras import WeightAverage, drop_history, load_average, loss_weights, random_shift
 
 __all__ = ["SwinPlusModel", "SwinPlusPolicy", "combine_heads"]
 
@@ -202,8 +202,10 @@ class SwinPlusPolicy(PreTrainedPolicy):
         if self.config.backbone == "dt":
             frames, returns, actions, pad = self.dt_training_inputs(batch)
             return frames, returns, self.withheld(actions), pad
-        x = self.image_input(batch[self.config.image_key])
-        return (random_shift(x, self.config.augment_shift) if self.training else x,)
+        x, cfg = self.image_input(batch[self.config.image_key]), self.config
+        if not self.training:
+            return (x,)
+        return (random_shift(drop_history(x, cfg.n_obs_steps, cfg.history_dropout), cfg.augment_shift),)
 
     def withheld(self, actions: Tensor) -> Tensor:
         """`(B, K)` context actions with `dt_action_dropout`'s share set to -1 (withheld): each at

@@ -1,9 +1,13 @@
-"""Three additions to behaviour cloning that the paper does not have, each off by default:
+"""Additions to behaviour cloning that the paper does not have, each off by default:
 
 * `random_shift`: image augmentation in training (`--policy.augment_shift=K`). Every sample is
   translated by its own integer offset in [-K, K] on both axes, the image's edge replicated, as DrQ
   and RAD shift Atari frames. The stacked frames of one sample move together, so the motion between
   them is kept. Swin+'s cyclic shifts rearrange tokens inside the network; this moves the input.
+* `drop_history`: history dropout in training (`--policy.history_dropout=P`). A share P of the
+  samples sees its earlier frames replaced by the current one, a still board as at an episode's start,
+  so the press must be read off the current frame's positions and not off the motion between frames
+  alone (ChauffeurNet's past-motion dropout, Bansal et al. 2018, against the copycat problem below).
 * `WeightAverage`: an exponential moving average of the weights (`--policy.ema_decay=D`), updated after
   every optimiser step through lerobot-train's `policy.update()` hook, bias-corrected like Adam's
   moments, and saved beside the weights as `ema.safetensors`; `--policy.play_ema=true` plays it.
@@ -42,6 +46,16 @@ def random_shift(x: Tensor, pad: int, generator: torch.Generator | None = None) 
     padded = F.pad(x, (pad, pad, pad, pad), mode="replicate")
     offsets = torch.randint(0, 2 * pad + 1, (b, 2), generator=generator).tolist()
     return torch.stack([padded[i, :, oy : oy + h, ox : ox + w] for i, (oy, ox) in enumerate(offsets)])
+
+
+def drop_history(x: Tensor, frames: int, p: float, generator: torch.Generator | None = None) -> Tensor:
+    """`(B, T * C, H, W)` (T = `frames` stacked oldest first) -> the same, where each sample with
+    probability `p` has its `T - 1` earlier frames replaced by copies of its last one."""
+    if p == 0.0 or frames == 1:
+        return x
+    drop = torch.rand(x.shape[0], generator=generator) < p
+    current = x[:, -(x.shape[1] // frames) :]
+    return torch.where(drop.to(x.device)[:, None, None, None], current.repeat(1, frames, 1, 1), x)
 
 
 def travelling(reward: Tensor, pad: Tensor | None) -> Tensor:
