@@ -51,6 +51,8 @@ from lerobot_swinplus.policy.training_extras import (
         ({"history_dropout": 1.0, "n_obs_steps": 2}, "history_dropout"),
         ({"history_dropout": 0.5}, "history_dropout"),  # one frame: no history to drop
         ({"history_dropout": 0.5, "backbone": "dt"}, "history_dropout"),
+        ({"history_gap": 0, "n_obs_steps": 2}, "history_gap"),
+        ({"history_gap": 2}, "history_gap"),  # one frame: no history to space out
     ],
 )
 def test_invalid_values_name_the_field(kwargs: dict, field: str) -> None:

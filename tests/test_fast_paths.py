@@ -75,12 +75,15 @@ def test_bf16_autocast_loss_stays_close_to_fp32() -> None:
     assert all(torch.isfinite(p.grad).all() for p in policy.parameters())
 
 
-def test_unchanged_games_reuse_their_logits_and_only_the_others_run(monkeypatch: pytest.MonkeyPatch) -> None:
+@pytest.mark.parametrize(("gap", "runs"), [(1, [4, 4, 4, 2, 2]), (2, [4, 4, 4, 4, 2])])
+def test_unchanged_games_reuse_their_logits_and_only_the_others_run(
+    monkeypatch: pytest.MonkeyPatch, gap: int, runs: list[int]
+) -> None:
     """In a batch of games, a game whose stacked input repeats its last step's (a finished game frozen
     by lerobot-eval, a frozen board) is not run again; every game's logits and actions equal a fresh
-    full-batch forward's."""
+    full-batch forward's. With `history_gap` 2 the input spans three frames, so it takes one more."""
     torch.manual_seed(0)
-    policy = SwinPlusPolicy(make_config(**SMALL)).eval()
+    policy = SwinPlusPolicy(make_config(**SMALL, history_gap=gap)).eval()
     rows: list[int] = []
     forward = policy.model.forward
     # Two frames reach the backbone as a tuple of (B, 3, H, W): count the games of the newest.
@@ -93,11 +96,12 @@ def test_unchanged_games_reuse_their_logits_and_only_the_others_run(monkeypatch:
     with torch.inference_mode():
         got = [policy.action_logits({"observation.image": f}) for f in frames]
         for t in range(1, 5):
-            stacked = torch.stack([frames[t - 1], frames[t]], 1).flatten(1, 2)
+            stacked = torch.stack([frames[max(t - gap, 0)], frames[t]], 1).flatten(1, 2)
             want = forward(stacked)
             torch.testing.assert_close(got[t], combine_heads(want, "mean"), rtol=1e-5, atol=1e-5)
-    # Games 0 and 1 have the input (frame 1, frame 1) from step 2 on: steps 3 and 4 skip them.
-    assert rows == [4, 4, 4, 2, 2]
+    # Games 0 and 1 have the input (frame 1, frame 1) from step 2 on (gap 1: steps 3 and 4 skip them),
+    # or from step 3 on (gap 2: step 4 skips them).
+    assert rows == runs
     policy.reset()
     assert policy._memo is None
 

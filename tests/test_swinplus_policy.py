@@ -107,19 +107,23 @@ def test_table3_is_one_frame_with_layernorm() -> None:
     cfg = make_config()
     assert cfg.n_obs_steps == 1 and cfg.observation_delta_indices is None and cfg.token_norm == "layer"
     assert make_config(n_obs_steps=3).observation_delta_indices == [-2, -1, 0]
+    assert make_config(n_obs_steps=3, history_gap=2).observation_delta_indices == [-4, -2, 0]
 
 
-def test_stacked_frames_in_the_game_match_the_training_layout() -> None:
+@pytest.mark.parametrize("gap", [1, 2])
+def test_stacked_frames_in_the_game_match_the_training_layout(gap: int) -> None:
     """`select_action` queues frames: after `reset()` the first frame fills the stack (as lerobot's delta
-    indices repeat an episode's first frame), then the previous frame and the current one."""
+    indices repeat an episode's first frame), then the frame `history_gap` decisions back and the
+    current one."""
     torch.manual_seed(0)
-    policy = SwinPlusPolicy(make_config(n_obs_steps=2)).eval()
+    policy = SwinPlusPolicy(make_config(n_obs_steps=2, history_gap=gap)).eval()
     assert policy.model.backbone.patch_encoder.proj.in_channels == 6
-    frames = torch.randn(3, 2, 3, 252, 234)  # 3 decisions of a batch of 2 games
+    frames = torch.randn(4, 2, 3, 252, 234)  # 4 decisions of a batch of 2 games
     policy.reset()
     logits = [policy.action_logits({"observation.image": f}) for f in frames]
     with torch.no_grad():
-        for t, expect_prev in ((0, 0), (1, 0), (2, 1)):
+        for t in range(4):
+            expect_prev = max(t - gap, 0)  # the delta index -gap, clamped to the episode's first frame
             stacked = torch.stack([frames[expect_prev], frames[t]], 1)  # (B, 2, 3, H, W), training layout
             direct = torch.stack(policy.head_logits({"observation.image": stacked})).mean(0)
             # In the game the frames go through the conv unstacked: the same sum, other rounding.

@@ -25,7 +25,7 @@ BACKGROUNDS = ("median", "empty")
 # Fields of the image backbones, and the value `dt` needs them at.
 IMAGE_ONLY = dict(action_lead=0, n_obs_steps=1, augment_shift=0, travel_weight=1.0, keyframe_weight=1.0)
 POSITIVE_INTS = ("vit_dim", "vit_heads", "dt_context", "dt_dim", "dt_heads", "dt_return_horizon")
-POSITIVE_INTS += ("background_frames", "n_obs_steps", "max_pool_frames", "travel_horizon")
+POSITIVE_INTS += ("background_frames", "n_obs_steps", "max_pool_frames", "travel_horizon", "history_gap")
 
 
 def _pair(name: str, value: Any) -> tuple[int, int]:
@@ -93,6 +93,7 @@ class SwinPlusConfig(PreTrainedConfig):
         n_obs_steps: frames the image backbones see (the current one last), stacked along the channels
             (1 = the paper's): in training from lerobot's delta indices, in play from a queue that
             `select_action` keeps (cleared by `reset`). One frame shows no motion; `dt` has `dt_context`.
+        history_gap: decisions between two stacked frames (1: consecutive), so the motion spans more.
         history_dropout: in training, the share of samples whose earlier frames are replaced by the
             current one (a still board), against copying the motion; `training_extras.drop_history`.
         action_lead: train each frame on the expert's press this many decisions later (lerobot's action
@@ -126,6 +127,7 @@ class SwinPlusConfig(PreTrainedConfig):
     """
 
     n_obs_steps: int = 1
+    history_gap: int = 1
     action_lead: int = 0
 
     normalization_mapping: dict[str, NormalizationMode] = field(
@@ -269,8 +271,9 @@ class SwinPlusConfig(PreTrainedConfig):
                 f"`reverse_margin`={self.reverse_margin} needs `action_selection`='argmax', got "
                 f"{self.action_selection!r}"
             )
-        if self.history_dropout and self.n_obs_steps < 2:
-            raise ValueError(f"`history_dropout`={self.history_dropout} needs `n_obs_steps` >= 2 (a history)")
+        for name, plain in (("history_dropout", 0.0), ("history_gap", 1)):
+            if getattr(self, name) != plain and self.n_obs_steps < 2:
+                raise ValueError(f"`{name}`={getattr(self, name)} needs `n_obs_steps` >= 2 (a history)")
         if (self.patch_stem or self.patch_hidden) and self.backbone != "swinplus":
             raise ValueError(f"`patch_stem`, `patch_hidden` need backbone `swinplus`, got {self.backbone!r}")
         for name in ("dropout", "ema_decay", "scheduler_warmup", "history_dropout"):
@@ -306,6 +309,11 @@ class SwinPlusConfig(PreTrainedConfig):
     @property
     def effective_shift(self) -> int:
         return self.shift_size if self.shift_size is not None else -(-self.window_size // 2)
+
+    @property
+    def frame_span(self) -> int:
+        """Decisions from the oldest stacked frame to the current one, both counted."""
+        return self.history_gap * (self.n_obs_steps - 1) + 1
 
     @property
     def num_block_outputs(self) -> int:
@@ -375,7 +383,7 @@ class SwinPlusConfig(PreTrainedConfig):
     def observation_delta_indices(self) -> list[int] | None:
         if self.backbone == "dt":
             return self.context_indices
-        return list(range(1 - self.n_obs_steps, 1)) if self.n_obs_steps > 1 else None
+        return list(range(1 - self.frame_span, 1, self.history_gap)) if self.n_obs_steps > 1 else None
 
     @property
     def action_delta_indices(self) -> list[int] | None:

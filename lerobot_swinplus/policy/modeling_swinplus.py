@@ -149,14 +149,15 @@ class SwinPlusPolicy(PreTrainedPolicy):
         self._still = None
 
     def queued_frames(self, frame: Tensor) -> tuple[Tensor, ...]:
-        """The last `n_obs_steps` frames `(B, 3, H, W)`, oldest first, unstacked (`patch_embedding.Image`).
+        """`n_obs_steps` frames `(B, 3, H, W)` `history_gap` decisions apart, the current one last,
+        unstacked (`patch_embedding.Image`), from a queue of the last `frame_span` frames.
 
         At an episode's start the first frame fills the queue, as lerobot's delta indices repeat an
         episode's first frame for steps before it in training.
         """
-        n = self.config.n_obs_steps
+        n = self.config.frame_span
         self._frames = ([*self._frames, frame] if self._frames else [frame] * n)[-n:]
-        return tuple(self._frames)
+        return tuple(self._frames[:: self.config.history_gap])
 
     # ---- the dt context -----------------------------------------------------------------------
     def dt_training_inputs(self, batch: dict[str, Tensor]) -> tuple[Tensor, ...]:
@@ -346,13 +347,13 @@ class SwinPlusPolicy(PreTrainedPolicy):
         return logits
 
     def repeated_inputs(self, frame: Tensor, previous: Tensor | None) -> Tensor | None:
-        """`(B,)` bool: the games whose whole input (the last `n_obs_steps` frames) equals the one of
+        """`(B,)` bool: the games whose whole input (the last `frame_span` frames) equals the one of
         the step before, whose logits the memo then holds; None when there is no usable memo.
 
         In evaluation the network is a fixed function of its input, and lerobot-eval keeps stepping
         every game of a batch until the longest ends, feeding a finished game its last observation
         (`FreezeAfterEpisodeEnd`); frozen boards repeat frames too. The input repeats when the
-        newest frame has equalled the one before for `n_obs_steps` steps in a row; only that frame
+        newest frame has equalled the one before for `frame_span` steps in a row; only that frame
         is compared (`torch.equal` per game stops at the first difference).
         """
         if self.training or previous is None or previous.shape != frame.shape:
@@ -362,7 +363,7 @@ class SwinPlusPolicy(PreTrainedPolicy):
         self._still = (self._still + 1) * same if self._still is not None else same.long()
         if self._memo is None or self._memo.shape[0] != frame.shape[0]:
             return None
-        return (self._still >= self.config.n_obs_steps).to(frame.device)
+        return (self._still >= self.config.frame_span).to(frame.device)
 
     def _compiled_or_eager(self, name: str, fn: Any) -> Any:
         """`fn`, or its `torch.compile` if the config asks for it (`compile_model` for the training
