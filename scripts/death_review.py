@@ -49,8 +49,8 @@ def press_values(
 
 
 def play(player: PolicyPlayer, env: AtariEnv, planner: LookaheadPlanner, seed: int) -> list[dict]:
-    """One game: per decision the policy's press, the heading, the press values (None when frozen)
-    and the lives before the press."""
+    """One game: per decision the policy's press, the heading, the press values and the planner's
+    choice (both None when frozen), and the lives before the press."""
     obs, _ = env.reset(seed=seed)
     player.reset()
     planner.reset(seed)
@@ -64,6 +64,7 @@ def play(player: PolicyPlayer, env: AtariEnv, planner: LookaheadPlanner, seed: i
                 "press": press,
                 "heading": ram_map.HEADING_TO_PAPER.get(int(ram[ram_map.PLAYER_HEADING]), 0),
                 "values": None if values is None else values.tolist(),
+                "best": None if values is None else int(np.argmax(values)),
                 "lives": env.ale.lives(),
             }
         )
@@ -94,13 +95,12 @@ def review(decisions: list[dict]) -> list[dict]:
         row: dict = {"last_playable": last, "doomed_decisions": last - t}
         if t >= 0 and decisions[t]["values"] is not None:
             d = decisions[t]
-            best = int(np.argmax(d["values"]))
             row["fatal_press"] = d["values"][d["press"]] < -DEATH_PENALTY / 2
-            row["policy"], row["planner"] = kind(d["press"], d["heading"]), kind(best, d["heading"])
+            row["policy"], row["planner"] = kind(d["press"], d["heading"]), kind(d["best"], d["heading"])
         reverse, agree = [], []
         for k in range(1, LOOK_BACK + 1):
-            d = decisions[last - k] if last - k >= 0 else {"values": None}
-            best = None if d["values"] is None else int(np.argmax(d["values"]))
+            d = decisions[last - k] if last - k >= 0 else {"best": None}
+            best = d["best"]
             reverse.append(None if best is None else best == REVERSE[d["heading"]])
             agree.append(None if best is None else d["press"] == best)
         row["planner_reverses"], row["policy_agrees"] = reverse, agree
@@ -129,10 +129,11 @@ def main() -> None:
     rows, everywhere = [], []  # everywhere: (planner reverses, policy agrees) on every playable decision
     for seed in range(args.seed, args.seed + args.episodes):
         decisions = play(player, env, planner, seed)
-        for d in decisions:
-            if d["values"] is not None:
-                best = int(np.argmax(d["values"]))
-                everywhere.append((best == REVERSE[d["heading"]], d["press"] == best))
+        everywhere += [
+            (d["best"] == REVERSE[d["heading"]], d["press"] == d["best"])
+            for d in decisions
+            if d["best"] is not None
+        ]
         lives = review(decisions)
         rows += [{"seed": seed, **r} for r in lives]
         print(f"seed {seed}: {len(lives)} lives, {len(decisions)} decisions", flush=True)
