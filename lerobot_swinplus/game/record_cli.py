@@ -97,6 +97,13 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"maze slots within which a ghost is near (default {DEFAULT_DANGER_RADIUS}); lower = faster",
     )
     p.add_argument(
+        "--ghost-rule",
+        type=int,
+        default=0,
+        help="never step toward a hunting ghost within N slots while another press survives "
+        "(default 0: off; an ablation of the teacher, see docs/quality.md)",
+    )
+    p.add_argument(
         "--max-steps", type=int, default=None, help="cut episodes after N decisions (default: game over)"
     )
     p.add_argument(
@@ -130,6 +137,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 depth=args.depth,
                 shallow_depth=args.shallow_depth,
                 danger_radius=args.danger_radius,
+                ghost_rule=args.ghost_rule,
                 max_steps=args.max_steps,
                 noop_max=args.noop_max,
                 noop_phases=_phases(args.noop_phases),

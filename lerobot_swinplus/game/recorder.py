@@ -89,6 +89,7 @@ class RecordSettings:
     depth: int | None = None
     shallow_depth: int | None = None
     danger_radius: int | None = None
+    ghost_rule: int | None = None
     max_steps: int | None = None
     noop_max: int = DEFAULT_NOOP_MAX
     noop_phases: tuple[int, ...] = ALL_PHASES
@@ -170,11 +171,9 @@ class Recorder:
             max_pool_frames=settings.max_pool_frames,
             render_mode="rgb_array",
         )
-        knobs = {"depth": settings.depth, "shallow_depth": settings.shallow_depth}
-        knobs["danger_radius"] = settings.danger_radius
-        self.planner = LookaheadPlanner(
-            frameskip=settings.frame_skip, **{k: v for k, v in knobs.items() if v is not None}
-        )
+        knobs = ("depth", "shallow_depth", "danger_radius", "ghost_rule")
+        given = {k: v for k in knobs if (v := getattr(settings, k)) is not None}
+        self.planner = LookaheadPlanner(frameskip=settings.frame_skip, **given)
         self.player = None
         if settings.policy is not None:
             self.player = PolicyPlayer(settings.policy)
@@ -305,6 +304,7 @@ def record(
     depth: int | None = None,
     shallow_depth: int | None = None,
     danger_radius: int | None = None,
+    ghost_rule: int | None = None,
     max_steps: int | None = None,
     noop_max: int = DEFAULT_NOOP_MAX,
     noop_phases: Sequence[int] = ALL_PHASES,
@@ -326,7 +326,7 @@ def record(
         frame_skip: emulator frames per decision (ALE v5: 4).
         sticky: ALE repeat_action_probability (v5: 0.25).
         max_pool_frames: screens pool the decision's last this many emulator frames (`AtariEnv`).
-        depth, shallow_depth, danger_radius: planner knobs (see `LookaheadPlanner`; None = its default).
+        depth, shallow_depth, danger_radius, ghost_rule: `LookaheadPlanner`'s knobs (None: its default).
         max_steps: cut each episode after this many decisions (None: play to game over).
         noop_max: longest no-op start, in emulator frames.
         noop_phases: the phases (start length mod 4) a no-op start may have; see `noop_frames_for`.
@@ -349,6 +349,7 @@ def record(
         depth=depth,
         shallow_depth=shallow_depth,
         danger_radius=danger_radius,
+        ghost_rule=ghost_rule,
         max_steps=max_steps,
         noop_max=noop_max,
         noop_phases=tuple(int(p) for p in noop_phases),
@@ -359,10 +360,9 @@ def record(
         keep_frozen=keep_frozen,
     )
     settings.validate()
-    if episodes < 1:
-        raise ValueError(f"--episodes must be >= 1, got {episodes}")
-    if workers < 1:
-        raise ValueError(f"--workers must be >= 1, got {workers}")
+    for flag, count in (("episodes", episodes), ("workers", workers)):
+        if count < 1:
+            raise ValueError(f"--{flag} must be >= 1, got {count}")
     root = Path(output)
     ids = plan_ids(root, game, episodes, first_id, overwrite)
     jobs = [(traj_id, seed + e) for e, traj_id in enumerate(ids)]

@@ -31,6 +31,12 @@ Ties: the current heading gets HEADING_BONUS (equal choices are labelled the way
 other exact ties are broken by a seeded random draw (`seed`), so two episodes part ways at the first
 choice that does not matter to the planner.
 
+Ghost rule (`ghost_rule` R, default 0 = off): a press that steps toward a hunting ghost within R slots
+(its next slot nearer the ghost than the player's) is struck out while another press survives its
+rollout, and the best of the rest is chosen. That rule follows from what two screens show (the
+ghosts' places and colours, the player's heading), where the rollouts' choices near a ghost come from
+an exact emulation of it (an ablation of the teacher, docs/quality.md).
+
 Speed: `depth` decisions per rollout when a ghost is within `danger_radius` slots, `shallow_depth`
 otherwise; no rollout for a button that points into walls all along the reachable path.
 """
@@ -82,6 +88,7 @@ class LookaheadPlanner:
         danger_radius: maze distance (slots) under which a ghost counts as near.
         frameskip: emulator frames per decision (must match the real env).
         seed: seeds the tie-break draws (`reset(seed)` reseeds them per episode).
+        ghost_rule: the ghost rule's distance in slots (0: no rule); see the module docstring.
     """
 
     def __init__(
@@ -91,11 +98,15 @@ class LookaheadPlanner:
         danger_radius: int = DEFAULT_DANGER_RADIUS,
         frameskip: int = 4,
         seed: int = 0,
+        ghost_rule: int = 0,
     ) -> None:
         if not 1 <= shallow_depth <= depth:
             raise ValueError(f"need 1 <= shallow_depth <= depth, got {shallow_depth}, {depth}")
         if danger_radius < 0:
             raise ValueError(f"danger_radius must be >= 0, got {danger_radius}")
+        if ghost_rule < 0:
+            raise ValueError(f"ghost_rule must be >= 0, got {ghost_rule}")
+        self.ghost_rule = ghost_rule
         self.depth, self.shallow_depth, self.danger_radius = depth, shallow_depth, danger_radius
         self.ale = ale_py.ALEInterface()
         self.ale.setLoggerMode(ale_py.LoggerMode.Error)
@@ -131,6 +142,10 @@ class LookaheadPlanner:
         values, heading = found
         values[heading] += HEADING_BONUS
         values += TIE_NOISE * self._rng.random(len(values))
+        if self.ghost_rule:
+            toward, alive = self._toward_hunter(real_ale, heading), values > -DEATH_PENALTY / 2
+            if (alive & ~toward).any():
+                values[toward] = -np.inf
         return int(np.argmax(values))
 
     def press_values(
@@ -164,6 +179,22 @@ class LookaheadPlanner:
             values[a] = self._rollout_value(maze, state, a, depth, lives, start_xy)
         self.plans += 1
         return values, heading
+
+    def _toward_hunter(self, real_ale: ale_py.ALEInterface, heading: int) -> np.ndarray:
+        """`(n_actions,)` bool: the presses whose next slot is nearer than the player's to a hunting ghost
+        within `ghost_rule` slots (a press into a wall moves along the heading; none while frightened)."""
+        ram = real_ale.getRAM()
+        toward = np.zeros(len(self._actions), dtype=bool)
+        if int(ram[ram_map.FRIGHT_TIMER]) > FRIGHT_MARGIN:
+            return toward
+        moves, dist, slot = self._maze.moves, self._maze.dist, slot_of(*ram_map.player_xy(ram))
+        near = [
+            g for g in (slot_of(x, y) for x, y in ram_map.ghosts_xy(ram)) if dist[slot, g] <= self.ghost_rule
+        ]
+        for a in range(len(toward)):
+            step = moves[slot, a] if moves[slot, a] >= 0 else moves[slot, heading]
+            toward[a] = step >= 0 and any(dist[step, g] < dist[slot, g] for g in near)
+        return toward
 
     def _no_action_matters(self, state: ale_py.ALEState) -> bool:
         """Whether one decision of each button leads to the same RAM (inputs are being ignored)."""
