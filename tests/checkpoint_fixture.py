@@ -1,9 +1,14 @@
-"""The committed checkpoint fixture: a tiny `swinplus` policy saved by lerobot-train before the package
-was restructured (tests/fixtures/checkpoint_0_1_0), and the logits it gave then.
+"""The committed checkpoint fixtures and the logits they gave when they were saved:
 
-`python tests/checkpoint_fixture.py --write` records the logits (run once, by the code that saved the
-checkpoint); tests/test_checkpoint_fixture.py checks that today's code loads the same folder through
-`from_pretrained` and lerobot's processor factory and gives the same logits.
+* tests/fixtures/checkpoint_0_1_0: a tiny `swinplus` policy saved by lerobot-train before the package
+  was restructured;
+* tests/fixtures/checkpoint_a568bd2: one saved by `lerobot_fixtures.make_checkpoint` at commit a568bd2
+  (git tag `retired-levers`), the last with the retired config fields, every one of them in its
+  config.json at its default (two frames, the hidden patch layer, screens pooled over two frames).
+
+`python tests/checkpoint_fixture.py --write [NAME]` records a fixture's logits (run once, by the code
+that saved the checkpoint); tests/test_checkpoint_fixture.py checks that today's code loads the same
+folders through `from_pretrained` and lerobot's processor factory and gives the same logits.
 """
 
 from __future__ import annotations
@@ -14,8 +19,17 @@ from pathlib import Path
 
 import torch
 
-FIXTURE = Path(__file__).parent / "fixtures" / "checkpoint_0_1_0"
-EXPECTED = FIXTURE.parent / "checkpoint_0_1_0_logits.json"
+FIXTURES = Path(__file__).parent / "fixtures"
+FIXTURE = FIXTURES / "checkpoint_0_1_0"
+RETIRED_FIXTURE = FIXTURES / "checkpoint_a568bd2"
+
+
+def expected_logits_file(path: Path) -> Path:
+    """Where the logits that the fixture at `path` gave when it was saved are kept."""
+    return path.parent / f"{path.name}_logits.json"
+
+
+EXPECTED = expected_logits_file(FIXTURE)
 GAMES = 2
 STEPS = 3
 
@@ -44,9 +58,11 @@ def fixture_logits(path: Path = FIXTURE) -> list[list[list[float]]]:
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--write", action="store_true", help=f"record the logits in {EXPECTED.name}")
+    parser.add_argument("name", nargs="?", default=FIXTURE.name, help="the fixture folder's name")
+    parser.add_argument("--write", action="store_true", help="record the logits in NAME_logits.json")
     args = parser.parse_args()
-    logits = fixture_logits()
+    path = FIXTURES / args.name
+    logits = fixture_logits(path)
     if args.write:
-        EXPECTED.write_text(json.dumps({"logits": logits}, indent=1) + "\n")
+        expected_logits_file(path).write_text(json.dumps({"logits": logits}, indent=1) + "\n")
     print(json.dumps(logits))

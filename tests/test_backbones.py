@@ -139,7 +139,7 @@ def test_dt_inference_context_matches_training_layout() -> None:
     """`select_action` step by step gives the logits of the same context laid out as training
     would (pad before the episode start, past actions, every return = target_return)."""
     torch.manual_seed(0)
-    cfg = make_config("dt", inference_head="mean")
+    cfg = make_config("dt")
     policy = SwinPlusPolicy(cfg).eval()
     policy.target_return.fill_(2.5)
     frames = torch.randn(6, 1, 3, *cfg.input_size)
@@ -187,7 +187,7 @@ def test_dt_action_dropout_as_trained_and_as_played() -> None:
         backbone.norm(backbone.pad_tokens[2] + backbone.timestep_embed[:, :-1]).expand_as(step[:, 2::3]),
     )
 
-    cfg = make_config("dt", dt_action_dropout=1.0, inference_head="mean")
+    cfg = make_config("dt", dt_action_dropout=1.0)
     policy = SwinPlusPolicy(cfg).eval()
     batch = make_batch(cfg, b=2)
     other = {**batch, "action": (batch["action"] + 1) % 4}

@@ -9,7 +9,7 @@ from lerobot_fixtures import SMALL, make_config
 
 from lerobot_swinplus import SwinPlusPolicy
 from lerobot_swinplus.jobs import recipes
-from lerobot_swinplus.policy.modeling_swinplus import combine_heads
+from lerobot_swinplus.policy.modeling_swinplus import mean_logits
 from lerobot_swinplus.policy.swin_ops import window_softmax
 
 
@@ -75,15 +75,12 @@ def test_bf16_autocast_loss_stays_close_to_fp32() -> None:
     assert all(torch.isfinite(p.grad).all() for p in policy.parameters())
 
 
-@pytest.mark.parametrize(("gap", "runs"), [(1, [4, 4, 4, 2, 2]), (2, [4, 4, 4, 4, 2])])
-def test_unchanged_games_reuse_their_logits_and_only_the_others_run(
-    monkeypatch: pytest.MonkeyPatch, gap: int, runs: list[int]
-) -> None:
+def test_unchanged_games_reuse_their_logits_and_only_the_others_run(monkeypatch: pytest.MonkeyPatch) -> None:
     """In a batch of games, a game whose stacked input repeats its last step's (a finished game frozen
     by lerobot-eval, a frozen board) is not run again; every game's logits and actions equal a fresh
-    full-batch forward's. With `history_gap` 2 the input spans three frames, so it takes one more."""
+    full-batch forward's."""
     torch.manual_seed(0)
-    policy = SwinPlusPolicy(make_config(**SMALL, history_gap=gap)).eval()
+    policy = SwinPlusPolicy(make_config(**SMALL)).eval()
     rows: list[int] = []
     forward = policy.model.forward
     # Two frames reach the backbone as a tuple of (B, 3, H, W): count the games of the newest.
@@ -96,12 +93,11 @@ def test_unchanged_games_reuse_their_logits_and_only_the_others_run(
     with torch.inference_mode():
         got = [policy.action_logits({"observation.image": f}) for f in frames]
         for t in range(1, 5):
-            stacked = torch.stack([frames[max(t - gap, 0)], frames[t]], 1).flatten(1, 2)
+            stacked = torch.stack([frames[max(t - 1, 0)], frames[t]], 1).flatten(1, 2)
             want = forward(stacked)
-            torch.testing.assert_close(got[t], combine_heads(want, "mean"), rtol=1e-5, atol=1e-5)
-    # Games 0 and 1 have the input (frame 1, frame 1) from step 2 on (gap 1: steps 3 and 4 skip them),
-    # or from step 3 on (gap 2: step 4 skips them).
-    assert rows == runs
+            torch.testing.assert_close(got[t], mean_logits(want), rtol=1e-5, atol=1e-5)
+    # Games 0 and 1 have the input (frame 1, frame 1) from step 2 on: steps 3 and 4 skip them.
+    assert rows == [4, 4, 4, 2, 2]
     policy.reset()
     assert policy._memo is None
 
@@ -132,7 +128,7 @@ def test_one_frame_memo_and_no_memo_in_training_mode() -> None:
         first = policy.action_logits({"observation.image": frame})
         second = policy.action_logits({"observation.image": later})
         torch.testing.assert_close(second[:2], first[:2])
-        torch.testing.assert_close(second, combine_heads(policy.model(later), "mean"), rtol=1e-5, atol=1e-5)
+        torch.testing.assert_close(second, mean_logits(policy.model(later)), rtol=1e-5, atol=1e-5)
         policy.train()
         policy.action_logits({"observation.image": later})
         assert policy._memo is None
@@ -140,7 +136,7 @@ def test_one_frame_memo_and_no_memo_in_training_mode() -> None:
 
 @pytest.mark.parametrize(
     ("backbone", "layers"),
-    [("swinplus", {}), ("swinplus", {"patch_stem": 4, "patch_hidden": 16}), ("swin", {}), ("vit", {})],
+    [("swinplus", {}), ("swinplus", {"patch_hidden": 16}), ("swin", {}), ("vit", {})],
 )
 def test_backbones_take_the_frames_unstacked(backbone: str, layers: dict) -> None:
     """Every block's output from the frames as a tuple equals the one from their channel stack (the
@@ -195,83 +191,3 @@ def test_window_softmax_matches_softmax_and_keeps_autograd(n: int) -> None:
     leaf = scores.clone().requires_grad_(True)
     weights = window_softmax(leaf)
     assert weights.grad_fn is not None and "Softmax" in type(weights.grad_fn).__name__
-
-
-def test_int8_heads_follow_the_fp32_weights_and_leave_the_checkpoint_alone() -> None:
-    """`int8_heads`: the state dict (the checkpoint) is the fp32 one; training mode is the fp32 network
-    exactly; eval logits are the fp32 logits within the int8 rounding, also after a training step has
-    changed the weights, and also compiled."""
-    eager, fast = _pair(int8_heads=True)
-    assert fast.state_dict().keys() == eager.state_dict().keys()
-    batch = _batch(8, eager.config)
-    frame = {"observation.image": batch["observation.image"][:, -1]}
-
-    def logits(policy: SwinPlusPolicy) -> torch.Tensor:
-        policy.eval().reset()
-        with torch.inference_mode():
-            return policy.action_logits(frame)
-
-    def close(a: torch.Tensor, b: torch.Tensor) -> None:
-        # The int8 copy's error is a fraction of a percent of the logits' range; a copy of stale
-        # weights (before the step below) is off by the whole update.
-        err = float((a - b).abs().max())
-        assert err <= 0.01 * float(b.abs().max()), (err, float(b.abs().max()))
-
-    fp32 = logits(eager)
-    int8 = logits(fast)
-    assert not torch.equal(int8, fp32)  # the int8 path ran
-    close(int8, fp32)
-
-    def step() -> torch.Tensor:
-        """A training step on both (training mode is the fp32 network); the new fp32 eval logits."""
-        for policy in (eager, fast):
-            policy.train().zero_grad()
-            opt = torch.optim.SGD(policy.parameters(), lr=1.0)
-            loss, _ = policy.forward(batch)
-            loss.backward()
-            opt.step()
-        torch.testing.assert_close(fast.forward(batch)[0], eager.forward(batch)[0], rtol=0, atol=0)
-        return logits(eager)
-
-    moved = step()
-    assert float((moved - fp32).abs().max()) > 0.05 * float(fp32.abs().max())
-    close(logits(fast), moved)  # eager: the head refreshes its copy
-    fast.config.compile_inference = True
-    close(logits(fast), moved)
-    moved_again = step()
-    assert float((moved_again - moved).abs().max()) > 0.05 * float(moved.abs().max())
-    close(logits(fast), moved_again)  # compiled: the policy refreshes the copies before the call
-
-
-@pytest.mark.parametrize("backbone", ["swinplus", "vit"])
-def test_an_early_inference_head_runs_no_later_block(backbone: str) -> None:
-    """With `inference_head` one of the early heads, `select_action` runs only the blocks up to that
-    head's and gives exactly the logits of the full forward's head."""
-    torch.manual_seed(0)
-    extra = dict(SMALL) if backbone == "swinplus" else {"input_size": SMALL["input_size"], "vit_dim": 16}
-    full = SwinPlusPolicy(make_config(backbone, **extra, dropout=0.0)).eval()
-    blocks = full.model.backbone.stages if backbone == "swinplus" else [full.model.backbone.blocks]
-    ran: list[int] = []
-    for k, block in enumerate(b for stage in blocks for b in stage):
-        block.register_forward_hook(lambda *_, k=k: ran.append(k))
-    heads = full.config.num_block_outputs
-    frames = _batch(3, full.config)["observation.image"]
-    for choice, used in [
-        ("first", 1),
-        ("1", 2),
-        (str(heads - 2), heads - 1),
-        ("last", heads),
-        ("mean", heads),
-    ]:
-        full.config.inference_head = choice
-        full.reset()
-        ran.clear()
-        with torch.inference_mode():
-            for t in range(full.config.n_obs_steps):
-                got = full.action_logits({"observation.image": frames[:, t]})
-            run = sorted(set(ran))
-            want = combine_heads(
-                full.model(frames.unbind(1) if full.config.n_obs_steps > 1 else frames[:, 0]), choice
-            )
-        assert torch.equal(got, want), choice
-        assert run == list(range(used)), (choice, run)

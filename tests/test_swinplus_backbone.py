@@ -197,9 +197,11 @@ def test_eval_bias_cache_follows_the_parameters() -> None:
     torch.manual_seed(0)
     block = SwinPlusBlock(32, 4, (14, 18), 3, 2, "shift").eval()
     x = torch.randn(2, 14, 18, 32)
+    with torch.enable_grad():  # the uncached path
+        uncached = block(x).detach()
     with torch.no_grad():
         first = block(x)
-        assert block.attn._bias_cache is not None
+        torch.testing.assert_close(first, uncached, rtol=1e-6, atol=1e-6)
         torch.testing.assert_close(block(x), first, rtol=0, atol=0)
         state = {k: v.clone() for k, v in block.state_dict().items()}
         state["attn.relative_position_bias_table"] += 1.0

@@ -24,7 +24,6 @@ from lerobot_swinplus.policy.processor_swinplus import SwinPlusPreprocessorStep
         ({"window_size": 0}, "window_size"),
         ({"embed_dims": (32, 64)}, "embed_dims"),
         ({"dropout": 1.5}, "dropout"),
-        ({"inference_head": "best"}, "inference_head"),
         ({"depths": (3,)}, "depths"),
         ({"n_obs_steps": 0}, "n_obs_steps"),
         ({"max_pool_frames": 0}, "max_pool_frames"),
@@ -32,8 +31,6 @@ from lerobot_swinplus.policy.processor_swinplus import SwinPlusPreprocessorStep
         ({"token_norm": "batch"}, "token_norm"),
         ({"scheduler": "step"}, "scheduler"),
         ({"action_selection": "greedy"}, "action_selection"),
-        ({"action_lead": -1}, "action_lead"),
-        ({"action_lead": 1, "backbone": "dt"}, "action_lead"),
     ],
 )
 def test_invalid_config_raises(kwargs: dict, field: str) -> None:
@@ -107,23 +104,21 @@ def test_table3_is_one_frame_with_layernorm() -> None:
     cfg = make_config()
     assert cfg.n_obs_steps == 1 and cfg.observation_delta_indices is None and cfg.token_norm == "layer"
     assert make_config(n_obs_steps=3).observation_delta_indices == [-2, -1, 0]
-    assert make_config(n_obs_steps=3, history_gap=2).observation_delta_indices == [-4, -2, 0]
+    assert cfg.action_delta_indices is None and cfg.reward_delta_indices is None
 
 
-@pytest.mark.parametrize("gap", [1, 2])
-def test_stacked_frames_in_the_game_match_the_training_layout(gap: int) -> None:
+def test_stacked_frames_in_the_game_match_the_training_layout() -> None:
     """`select_action` queues frames: after `reset()` the first frame fills the stack (as lerobot's delta
-    indices repeat an episode's first frame), then the frame `history_gap` decisions back and the
-    current one."""
+    indices repeat an episode's first frame), then the frame before and the current one."""
     torch.manual_seed(0)
-    policy = SwinPlusPolicy(make_config(n_obs_steps=2, history_gap=gap)).eval()
+    policy = SwinPlusPolicy(make_config(n_obs_steps=2)).eval()
     assert policy.model.backbone.patch_encoder.proj.in_channels == 6
     frames = torch.randn(4, 2, 3, 252, 234)  # 4 decisions of a batch of 2 games
     policy.reset()
     logits = [policy.action_logits({"observation.image": f}) for f in frames]
     with torch.no_grad():
         for t in range(4):
-            expect_prev = max(t - gap, 0)  # the delta index -gap, clamped to the episode's first frame
+            expect_prev = max(t - 1, 0)  # the delta index -1, clamped to the episode's first frame
             stacked = torch.stack([frames[expect_prev], frames[t]], 1)  # (B, 2, 3, H, W), training layout
             direct = torch.stack(policy.head_logits({"observation.image": stacked})).mean(0)
             # In the game the frames go through the conv unstacked: the same sum, other rounding.
@@ -265,36 +260,6 @@ def test_save_load_round_trip(mspacman_dataset: Path, tmp_path: Path) -> None:
     for name, p in policy.state_dict().items():
         assert torch.equal(p, reloaded.state_dict()[name]), name
     assert reloaded.config.action_names == ACTIONS
-
-
-def test_action_lead_trains_on_the_next_press_and_drops_episode_ends(mspacman_dataset: Path) -> None:
-    """With `action_lead=1`, lerobot's delta timestamps give each frame the press of the next frame of
-    its episode; the last frame of an episode, which has none, gets zero loss."""
-    from lerobot.datasets import LeRobotDataset
-    from lerobot.datasets.factory import resolve_delta_timestamps
-
-    meta = LeRobotDatasetMetadata("local/mspacman", root=mspacman_dataset)
-    cfg = SwinPlusConfig(device="cpu", action_lead=1)
-    policy = make_policy(cfg, ds_meta=meta).eval()
-    assert cfg.action_delta_indices == [1]
-    plain = LeRobotDataset("local/mspacman", root=mspacman_dataset)
-    led = LeRobotDataset(
-        "local/mspacman", root=mspacman_dataset, delta_timestamps=resolve_delta_timestamps(cfg, meta)
-    )
-    ends = set(meta.episodes["dataset_to_index"])
-    presses = [plain[i]["action"].item() for i in range(len(plain))]
-    assert any(a != b for a, b in zip(presses, presses[1:], strict=False))  # random presses change
-    for i in range(len(plain)):
-        item = led[i]
-        last = i + 1 in ends
-        assert bool(item["action_is_pad"].item()) == last, i
-        if not last:
-            assert item["action"].item() == presses[i + 1], i
-    pre, _ = make_pre_post_processors(cfg, dataset_stats=meta.stats)
-    last = max(ends) - 1
-    batch = pre(torch.utils.data.default_collate([led[last - 1], led[last]]))
-    per_sample, _ = policy.forward(batch, reduction="none")
-    assert per_sample[0] > 0 and per_sample[1] == 0
 
 
 def test_cpu_resize_matches_torch_interpolate() -> None:

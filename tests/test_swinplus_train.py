@@ -45,7 +45,8 @@ def test_lerobot_train_and_resume(mspacman_dataset: Path, tmp_path: Path) -> Non
         ["lerobot-train", f"--config_path={ckpt / 'train_config.json'}", "--resume=true", "--steps=5"],
         tmp_path,
     )
-    assert "Resuming" in log or "resum" in log.lower()
+    # It continues after step 3 instead of starting again: steps 4 and 5 run, step 3 is not saved again.
+    assert "Checkpoint policy after step 5" in log and "after step 3" not in log
     last = out / "checkpoints" / "last" / "pretrained_model"
     assert json.loads((last / "train_config.json").read_text())["steps"] == 5
     assert (out / "checkpoints" / "000005").is_dir()

@@ -3,8 +3,8 @@
 `PolicyPlayer(CKPT)` loads a `pretrained_model/` folder (config, weights, processors) and maps each
 `(210, 160, 3)` uint8 screen to a class index: lerobot's `preprocess_observation`, the checkpoint's
 preprocessor pipeline, `select_action` (or a draw from the softmax of the same logits), the
-postprocessor. It is what `agc-record --policy` (DAgger) and `scripts/trace_policy.py` act with, so
-the states they visit are the states lerobot-eval's policy would visit.
+postprocessor. It is what `agc-record --policy` (DAgger and the on-policy agreement) acts with, so
+the states it visits are the states lerobot-eval's policy would visit.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ import torch
 from lerobot.envs.utils import preprocess_observation
 from lerobot.policies.factory import make_pre_post_processors
 
+from ..policy.action_choice import choose
 from ..policy.modeling_swinplus import SwinPlusPolicy
 
 
@@ -60,5 +61,5 @@ class PolicyPlayer:
             if self.sample:
                 action = torch.multinomial(probs, 1, generator=self.generator)
             else:
-                action = self.policy.press(logits)[:, None]  # as select_action: reverse_margin applies
+                action = choose(logits, self.policy.config.action_selection)[:, None]  # as select_action
         return int(self.post(action).reshape(-1)[0])

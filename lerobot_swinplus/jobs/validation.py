@@ -1,4 +1,4 @@
-"""Held-out accuracy of every Action model head, for choosing `inference_head`.
+"""Held-out accuracy of every Action model head and of their mean, which `select_action` reads.
 
 Uses lerobot-train's own split rule (`--dataset.eval_split`): the last ceil(n * split) episodes of
 each task are held out. Run on a checkpoint:
@@ -23,7 +23,7 @@ from lerobot.policies.factory import make_pre_post_processors
 from torch import Tensor
 from tqdm import tqdm
 
-from ..policy.modeling_swinplus import SwinPlusPolicy, combine_heads
+from ..policy.modeling_swinplus import SwinPlusPolicy, mean_logits
 
 
 def heldout_episodes(meta: LeRobotDatasetMetadata, eval_split: float) -> list[int]:
@@ -89,7 +89,7 @@ def episode_context_batches(
 def head_accuracies(
     checkpoint: Path, repo_id: str, root: Path, episodes: list[int], batch_size: int = 64
 ) -> dict[str, Any]:
-    """Accuracy of each head, of the heads' mean and of the configured `inference_head` on `episodes`."""
+    """Accuracy of each head and of the heads' mean (what `select_action` reads) on `episodes`."""
     policy = SwinPlusPolicy.from_pretrained(checkpoint).eval()
     pre, _ = make_pre_post_processors(policy.config, pretrained_path=str(checkpoint))
     # The same contexts as lerobot-train's delta timestamps (the `dt` backbone needs them).
@@ -101,15 +101,14 @@ def head_accuracies(
     else:
         loader = torch.utils.data.DataLoader(dataset, batch_size=batch_size, shuffle=False, num_workers=0)
     n_heads = policy.config.num_block_outputs
-    correct = torch.zeros(n_heads + 2)
+    correct = torch.zeros(n_heads + 1)
     total = 0
     for batch in tqdm(loader, desc="held-out accuracy", unit="batch", leave=False):
         batch = pre(batch)
         target = policy.targets(batch).cpu()
         logits = policy.head_logits(batch)
         preds = [lg.argmax(-1) for lg in logits]
-        preds.append(combine_heads(logits, "mean").argmax(-1))
-        preds.append(combine_heads(logits, policy.config.inference_head).argmax(-1))
+        preds.append(mean_logits(logits).argmax(-1))
         correct += torch.tensor([(p.cpu() == target).sum().item() for p in preds], dtype=torch.float)
         total += target.numel()
     acc = (correct / max(total, 1)).tolist()
@@ -118,8 +117,6 @@ def head_accuracies(
         "episodes": episodes,
         "heads": {f"h{k}": acc[k] for k in range(n_heads)},
         "mean": acc[n_heads],
-        "inference_head": policy.config.inference_head,
-        "selected": acc[n_heads + 1],
     }
 
 

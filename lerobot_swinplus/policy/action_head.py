@@ -2,10 +2,8 @@
 
 from __future__ import annotations
 
-import torch
 from torch import Tensor, nn
 
-from .int8_weights import Int8Copy
 from .patch_embedding import token_norm
 
 
@@ -25,7 +23,6 @@ class ActionHead(nn.Module):
         num_classes: int,
         dropout: float,
         norm: str = "layer",
-        int8: bool = False,
     ):
         super().__init__()
         self.norm = token_norm(norm, dim)
@@ -36,14 +33,6 @@ class ActionHead(nn.Module):
             nn.Dropout(dropout),
             nn.Linear(hidden, num_classes),
         )
-        # `int8_heads`: in eval mode the first layer reads an int8 copy of its weight.
-        self.int8 = Int8Copy(self.mlp[1]) if int8 else None
 
     def forward(self, x: Tensor) -> Tensor:
-        z = self.norm(x).flatten(1)
-        if self.int8 is None or self.training:
-            return self.mlp(z)
-        if not torch.compiler.is_compiling():
-            # A compiled forward cannot rebuild the copy: the policy refreshes it before the call.
-            self.int8.refresh(self.mlp[1])
-        return self.mlp[2:](self.int8(z, self.mlp[1].bias))
+        return self.mlp(self.norm(x).flatten(1))

@@ -274,7 +274,6 @@ class SwinPlusBackbone(nn.Module):
         block_order: str = "swinplus",
         patch_embedding: str = "conv",
         norm: str = "layer",
-        patch_stem: int = 0,
         patch_hidden: int = 0,
     ):
         super().__init__()
@@ -283,9 +282,7 @@ class SwinPlusBackbone(nn.Module):
         if patch_embedding not in ("conv", "linear"):
             raise ValueError(f"`patch_embedding` must be 'conv' or 'linear', got {patch_embedding!r}")
         if patch_embedding == "conv":
-            self.patch_encoder = PatchEncoder(
-                in_channels, embed_dims[0], patch_size, norm, patch_stem, patch_hidden
-            )
+            self.patch_encoder = PatchEncoder(in_channels, embed_dims[0], patch_size, norm, patch_hidden)
         else:
             self.patch_encoder = LinearPatchEmbedding(in_channels, embed_dims[0], patch_size, norm)
         grid = (input_size[0] // patch_size[0], input_size[1] // patch_size[1])
@@ -320,16 +317,14 @@ class SwinPlusBackbone(nn.Module):
         self.out_dims = [dim for dim, depth in zip(embed_dims, depths, strict=True) for _ in range(depth)]
         self.out_grids = [g for g, depth in zip(self.grids, depths, strict=True) for _ in range(depth)]
 
-    def forward(self, x: Image, blocks: int | None = None) -> list[Tensor]:
-        """The outputs of the first `blocks` blocks (None: all): the later blocks are not run."""
+    def forward(self, x: Image) -> list[Tensor]:
+        """Every block's output, stage-major."""
         x = self.patch_encoder(x)
         outputs: list[Tensor] = []
         for i, stage in enumerate(self.stages):
             if i > 0:
                 x = self.merges[i - 1](x)
             for block in stage:
-                if len(outputs) == blocks:
-                    return outputs
                 x = block(x)
                 outputs.append(x)
         return outputs

@@ -91,11 +91,11 @@ class ViTBackbone(nn.Module):
         self.out_dims = [dim] * depth
         self.out_grids = [self.grid] * depth
 
-    def forward(self, x: Image, blocks: int | None = None) -> list[Tensor]:
-        """The outputs of the first `blocks` blocks (None: all): the later blocks are not run."""
+    def forward(self, x: Image) -> list[Tensor]:
+        """Every block's output."""
         tokens = self.patch_embed(x).flatten(1, 2) + self.pos_embed  # (B, N, dim)
         outputs = []
-        for block in self.blocks[:blocks]:
+        for block in self.blocks:
             tokens = block(tokens)
             outputs.append(tokens.view(tokens.shape[0], *self.grid, -1))
         return outputs

@@ -7,13 +7,13 @@ from torch import nn
 from .backbone_dt import DecisionTransformerBackbone
 from .backbone_swinplus import SwinPlusBackbone
 from .backbone_vit import ViTBackbone
-from .configuration_swinplus import SwinPlusConfig
+from .configuration_swinplus import IN_CHANNELS, MASK_VALUE, SwinPlusConfig
 
 
 def make_backbone(config: SwinPlusConfig) -> nn.Module:
     """The backbone named by `config.backbone`; each exposes `out_dims` and `out_grids` per block."""
     # The image backbones see `n_obs_steps` frames stacked along the channels.
-    channels = config.in_channels * (config.n_obs_steps if config.backbone != "dt" else 1)
+    channels = IN_CHANNELS * (config.n_obs_steps if config.backbone != "dt" else 1)
     common = dict(in_channels=channels, input_size=config.input_size, patch_size=config.patch_size)
     swin = dict(
         embed_dims=config.embed_dims,
@@ -22,7 +22,7 @@ def make_backbone(config: SwinPlusConfig) -> nn.Module:
         window=config.window_size,
         mlp_ratio=config.mlp_ratio,
         attn_dropout=config.attn_dropout,
-        mask_value=config.mask_value,
+        mask_value=MASK_VALUE,
         norm=config.token_norm,
     )
     if config.backbone == "swinplus":
@@ -30,7 +30,6 @@ def make_backbone(config: SwinPlusConfig) -> nn.Module:
             **common,
             **swin,
             shift=config.effective_shift,
-            patch_stem=config.patch_stem,
             patch_hidden=config.patch_hidden,
         )
     if config.backbone == "swin":

@@ -9,9 +9,10 @@ from lerobot.configs import FeatureType, NormalizationMode, PreTrainedConfig
 from lerobot.optim.schedulers import CosineDecayWithWarmupSchedulerConfig
 from lerobot.utils.constants import ACTION
 
-from .action_choice import ACTION_SELECTIONS, HEAD_CHOICES, class_names
+from .action_choice import ACTION_SELECTIONS, class_names
 from .optim_swinplus import FusedAdamWConfig, cosine_schedule
 from .patch_embedding import TOKEN_NORMS
+from .retired import install_retired_field_check
 
 # Backbones behind the same Preprocessor and Action model (Table 4 of the paper).
 BACKBONES = ("swinplus", "swin", "vit", "dt")
@@ -20,12 +21,14 @@ BACKBONES = ("swinplus", "swin", "vit", "dt")
 SCHEDULERS = ("constant", "cosine")
 # torch.compile's modes ("max-autotune" needs frozen weights for its CPU GEMM templates: not for training).
 COMPILE_MODES = ("default", "reduce-overhead", "max-autotune", "max-autotune-no-cudagraphs")
-# The Preprocessor's background: the paper's per-pixel median, or the empty board (every pellet eaten).
-BACKGROUNDS = ("median", "empty")
 # Fields of the image backbones, and the value `dt` needs them at.
-IMAGE_ONLY = dict(action_lead=0, n_obs_steps=1, augment_shift=0, travel_weight=1.0, keyframe_weight=1.0)
+IMAGE_ONLY = dict(n_obs_steps=1, augment_shift=0)
 POSITIVE_INTS = ("vit_dim", "vit_heads", "dt_context", "dt_dim", "dt_heads", "dt_return_horizon")
-POSITIVE_INTS += ("background_frames", "n_obs_steps", "max_pool_frames", "travel_horizon", "history_gap")
+POSITIVE_INTS += ("background_frames", "n_obs_steps", "max_pool_frames")
+# RGB screens: channels of one frame.
+IN_CHANNELS = 3
+# The additive attention mask of padded keys and of keys from other shift regions (Eq. 4-5), as in Swin.
+MASK_VALUE = -100.0
 
 
 def _pair(name: str, value: Any) -> tuple[int, int]:
@@ -65,19 +68,15 @@ class SwinPlusConfig(PreTrainedConfig):
         dropout: dropout inside each Action model head, on its flattened tokens and on its hidden
             layer; the backbones have no dropout of their own besides `attn_dropout`.
         attn_dropout: dropout on attention weights.
-        mask_value: additive mask for padded keys and for keys from other shift regions (Eq. 4-5).
         head_hidden_dim: hidden width of each Action model MLP head.
         token_norm: per-token normalisation in the patch encoder, the Swin+ / Swin blocks and the heads:
             `layer` (LayerNorm, as in Swin and Table 3) or `none`. After background removal most tokens
             are empty, and LayerNorm scales each of them to unit variance; see docs/quality.md. ViT and
             DT keep their transformer blocks' own LayerNorms either way.
-        augmented_loss_weight: weight of the shifted blocks' losses; None = 1/sqrt(N), N = number of
-            augmented features (Eq. 6).
-        inference_head: which head(s) `select_action` reads: "mean" (mean of the six heads' logits),
-            "first"/"last" block, or an index 0..5 (stage-major order). See docs/validation.md.
-        background: `median` (the paper's Background Configurator, which keeps the pellets uneaten in
-            most frames) or `empty` (every pellet eaten). See `processor_swinplus.compute_background`.
-        background_frames: frames sampled from the dataset to build the background image.
+        action_selection: how `select_action` turns the mean of the six heads' logits into a press:
+            `argmax`, or `sample` (a draw from their softmax, torch's generator).
+        background_frames: frames sampled from the dataset to build the background image (the paper's
+            per-pixel median).
         max_pool_frames: the screens it was trained on, each the pixel-wise max of a decision's last N
             emulator frames (1: the last frame, as in an AGC release). Recorded, not applied: the env
             pools (`--env.max_pool_frames`, which the model card's command passes).
@@ -93,42 +92,28 @@ class SwinPlusConfig(PreTrainedConfig):
         n_obs_steps: frames the image backbones see (the current one last), stacked along the channels
             (1 = the paper's): in training from lerobot's delta indices, in play from a queue that
             `select_action` keeps (cleared by `reset`). One frame shows no motion; `dt` has `dt_context`.
-        history_gap: decisions between two stacked frames (1: consecutive), so the motion spans more.
-        history_dropout: in training, the share of samples whose earlier frames are replaced by the
-            current one (a still board), against copying the motion; `training_extras.drop_history`.
-        action_lead: train each frame on the expert's press this many decisions later (lerobot's action
-            delta index; 0 = that frame's press); K = 1 scored less (docs/quality.md rows 20, 20a).
-        patch_stem, patch_hidden: nonlinear layers in the `swinplus` Patch Encoder (0 = none, the paper's):
-            a 3x3 convolution + GELU `patch_stem` wide before the patch convolution; a patch convolution
+        patch_hidden: a nonlinear `swinplus` Patch Encoder (0 = none, the paper's): a patch convolution
             `patch_hidden` wide + GELU + 1x1 to `embed_dims[0]` (`patch_embedding.PatchEncoder`).
         augment_shift: image augmentation in training: each sample's frames translated together by a
             random integer offset of up to this many pixels on each axis (0 = none, the paper's);
-            never in play. Not for `dt`. See `training_extras.random_shift`.
-        travel_weight, travel_horizon: loss weight of the frames whose next `travel_horizon` rewards hold no
-            points, against 1 (1.0, the paper's, reads no rewards); not for `dt`. See `training_extras`.
-        keyframe_weight: loss weight of the frames whose press differs from the decision before's, against
-            1 (1.0, the paper's, reads only the labelled press); not for `dt`.
+            never in play. Not for `dt`. See `training_options.random_shift`.
         ema_decay: keep an exponential moving average of the weights with this decay per step
             (0 = none), saved as `ema.safetensors` beside the weights.
         play_ema: load `ema.safetensors` instead of the trained weights (in lerobot-eval:
             `--policy.play_ema=true`).
-        reverse_margin: in play, a press that reverses the last one (LEFT after RIGHT, UP after DOWN)
-            must beat the last press's logit by this margin, else the last press is kept: hysteresis
-            against back-and-forth dithering (0 = plain argmax). Needs `action_selection="argmax"`.
         action_names: the action set in class-index order (filled from the dataset).
         compile_model: `torch.compile` the training step's forward and loss as one graph (the first
             step waits for the compiler, about 80 s on 2 cores; docs/performance.md).
         compile_inference: `torch.compile` the forward of `select_action` (pays at batch 1, not at
             lerobot-eval's batch 30 on 2 cores; docs/performance.md).
         compile_mode: torch.compile's `mode` for both.
-        int8_heads: in eval mode the heads' first layers (memory-bound at batch 1) read int8 copies
-            of their weights (the checkpoint keeps fp32); logits move by the rounding. For a CPU with
-            bf16 instructions (docs/performance.md, Inference).
+
+    Fields that were measured and not adopted were retired (docs/quality.md names them and the git tag
+    that keeps them); a saved `config.json` that holds one at its old default still loads
+    (`retired.install_retired_field_check`).
     """
 
     n_obs_steps: int = 1
-    history_gap: int = 1
-    action_lead: int = 0
 
     normalization_mapping: dict[str, NormalizationMode] = field(
         default_factory=lambda: {
@@ -144,7 +129,6 @@ class SwinPlusConfig(PreTrainedConfig):
     # Table 3.
     input_size: tuple[int, int] = (252, 234)
     patch_size: tuple[int, int] = (18, 13)
-    in_channels: int = 3
     embed_dims: tuple[int, int] = (32, 128)
     depths: tuple[int, int] = (3, 3)
     num_heads: tuple[int, int] = (4, 4)
@@ -153,15 +137,11 @@ class SwinPlusConfig(PreTrainedConfig):
     mlp_ratio: float = 4.0
     dropout: float = 0.5
     attn_dropout: float = 0.0
-    mask_value: float = -100.0
     head_hidden_dim: int = 128
     token_norm: str = "layer"
-    augmented_loss_weight: float | None = None
-    inference_head: str = "mean"
     action_selection: str = "argmax"
 
     # Preprocessor.
-    background: str = "median"
     background_frames: int = 512
     max_pool_frames: int = 1
 
@@ -175,17 +155,12 @@ class SwinPlusConfig(PreTrainedConfig):
     dt_return_scale: float = 100.0
     dt_action_dropout: float = 0.0
 
-    # Beyond the paper (docs/quality.md): Patch Encoder layers, augmentation, weight average, hysteresis.
-    patch_stem: int = 0
+    # Beyond the paper (docs/quality.md): a hidden Patch Encoder layer (adopted), augmentation and a
+    # weight average (ordinary training options, off by default).
     patch_hidden: int = 0
     augment_shift: int = 0
-    travel_weight: float = 1.0
-    travel_horizon: int = 15
-    keyframe_weight: float = 1.0
-    history_dropout: float = 0.0
     ema_decay: float = 0.0
     play_ema: bool = False
-    reverse_margin: float = 0.0
 
     # Filled from the dataset's `action` feature.
     action_names: list[str] = field(default_factory=list)
@@ -195,7 +170,6 @@ class SwinPlusConfig(PreTrainedConfig):
     compile_model: bool = False
     compile_inference: bool = False
     compile_mode: str = "default"
-    int8_heads: bool = False
 
     # Optimiser (Table 3: AdamW, lr 3e-4).
     optimizer_lr: float = 3e-4
@@ -253,9 +227,8 @@ class SwinPlusConfig(PreTrainedConfig):
             raise ValueError(
                 f"`augment_shift` must be in [0, {min(self.input_size) // 2}), got {self.augment_shift}"
             )
-        for name in ("dt_return_scale", "travel_weight", "keyframe_weight"):
-            if getattr(self, name) <= 0:
-                raise ValueError(f"`{name}` must be > 0, got {getattr(self, name)}")
+        if self.dt_return_scale <= 0:
+            raise ValueError(f"`dt_return_scale` must be > 0, got {self.dt_return_scale}")
         for stage in range(1, len(self.embed_dims)):
             # Patch merging concatenates 2x2 neighbours: the dim grows 4x (32 -> 128).
             if self.embed_dims[stage] != 4 * self.embed_dims[stage - 1]:
@@ -263,36 +236,21 @@ class SwinPlusConfig(PreTrainedConfig):
                     f"`embed_dims[{stage}]` must be 4 x embed_dims[{stage - 1}] (patch merging), got "
                     f"{self.embed_dims!r}"
                 )
-        for name in ("patch_stem", "patch_hidden", "action_lead", "reverse_margin"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"`{name}` must be >= 0, got {getattr(self, name)}")
-        if self.reverse_margin and self.action_selection != "argmax":
-            raise ValueError(
-                f"`reverse_margin`={self.reverse_margin} needs `action_selection`='argmax', got "
-                f"{self.action_selection!r}"
-            )
-        for name, plain in (("history_dropout", 0.0), ("history_gap", 1)):
-            if getattr(self, name) != plain and self.n_obs_steps < 2:
-                raise ValueError(f"`{name}`={getattr(self, name)} needs `n_obs_steps` >= 2 (a history)")
-        if (self.patch_stem or self.patch_hidden) and self.backbone != "swinplus":
-            raise ValueError(f"`patch_stem`, `patch_hidden` need backbone `swinplus`, got {self.backbone!r}")
-        for name in ("dropout", "ema_decay", "scheduler_warmup", "history_dropout"):
+        if self.patch_hidden < 0:
+            raise ValueError(f"`patch_hidden` must be >= 0, got {self.patch_hidden}")
+        if self.patch_hidden and self.backbone != "swinplus":
+            raise ValueError(f"`patch_hidden` needs backbone `swinplus`, got {self.backbone!r}")
+        for name in ("dropout", "ema_decay", "scheduler_warmup"):
             if not 0.0 <= getattr(self, name) < 1.0:
                 raise ValueError(f"`{name}` must be in [0, 1), got {getattr(self, name)}")
         for name, choices in (
             ("token_norm", TOKEN_NORMS),
-            ("inference_head", HEAD_CHOICES),
             ("action_selection", ACTION_SELECTIONS),
             ("scheduler", SCHEDULERS),
             ("compile_mode", COMPILE_MODES),
-            ("background", BACKGROUNDS),
         ):
             if getattr(self, name) not in choices:
                 raise ValueError(f"`{name}` must be one of {choices}, got {getattr(self, name)!r}")
-        if self.inference_head.isdigit() and int(self.inference_head) >= self.num_block_outputs:
-            raise ValueError(
-                f"`inference_head`={self.inference_head} but the model has {self.num_block_outputs} heads"
-            )
         for name, plain in IMAGE_ONLY.items():
             if self.backbone == "dt" and getattr(self, name) != plain:
                 raise ValueError(
@@ -311,11 +269,6 @@ class SwinPlusConfig(PreTrainedConfig):
         return self.shift_size if self.shift_size is not None else -(-self.window_size // 2)
 
     @property
-    def frame_span(self) -> int:
-        """Decisions from the oldest stacked frame to the current one, both counted."""
-        return self.history_gap * (self.n_obs_steps - 1) + 1
-
-    @property
     def num_block_outputs(self) -> int:
         return sum(self.depths)
 
@@ -328,9 +281,7 @@ class SwinPlusConfig(PreTrainedConfig):
         """Eq. 6 weights, one per block output in stage-major order: 1 for the first block of a
         stage, 1/sqrt(N) for the shifted (augmented) blocks, N = number of augmented features."""
         n_aug = sum(d - 1 for d in self.depths)
-        w_aug = self.augmented_loss_weight
-        if w_aug is None:
-            w_aug = 1.0 / n_aug**0.5 if n_aug else 0.0
+        w_aug = 1.0 / n_aug**0.5 if n_aug else 0.0
         return [1.0 if n == 0 else w_aug for d in self.depths for n in range(d)]
 
     @property
@@ -348,9 +299,9 @@ class SwinPlusConfig(PreTrainedConfig):
         if len(self.image_features) > 1:
             raise ValueError(f"swinplus takes one image input, got {list(self.image_features)}")
         shape = self.image_features[self.image_key].shape
-        if len(shape) != 3 or shape[0] != self.in_channels:
+        if len(shape) != 3 or shape[0] != IN_CHANNELS:
             raise ValueError(
-                f"image feature `{self.image_key}` must be ({self.in_channels}, H, W), got {tuple(shape)}"
+                f"image feature `{self.image_key}` must be ({IN_CHANNELS}, H, W), got {tuple(shape)}"
             )
         act = self.action_feature
         if act is None or act.type is not FeatureType.ACTION or tuple(act.shape) != (1,):
@@ -383,18 +334,17 @@ class SwinPlusConfig(PreTrainedConfig):
     def observation_delta_indices(self) -> list[int] | None:
         if self.backbone == "dt":
             return self.context_indices
-        return list(range(1 - self.frame_span, 1, self.history_gap)) if self.n_obs_steps > 1 else None
+        return list(range(1 - self.n_obs_steps, 1)) if self.n_obs_steps > 1 else None
 
     @property
     def action_delta_indices(self) -> list[int] | None:
-        if self.backbone == "dt":
-            return self.context_indices
-        if self.keyframe_weight != 1.0:  # the labelled press and the one before it
-            return [self.action_lead - 1, self.action_lead]
-        return [self.action_lead] if self.action_lead else None
+        return self.context_indices if self.backbone == "dt" else None
 
     @property
     def reward_delta_indices(self) -> list[int] | None:
-        if self.backbone != "dt":  # the decision's reward and the next ones, for `travel_weight`
-            return list(range(self.travel_horizon)) if self.travel_weight != 1.0 else None
+        if self.backbone != "dt":
+            return None
         return list(range(1 - self.dt_context, self.dt_return_horizon))
+
+
+install_retired_field_check("swinplus")

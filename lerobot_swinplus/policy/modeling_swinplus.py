@@ -14,7 +14,6 @@ backbone reads a context of frames, returns-to-go and previous actions: from LeR
 indices in training, from a queue of the episode's past steps in `select_action`.
 """
 
-from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -24,15 +23,14 @@ from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import ACTION
 from torch import Tensor, nn
 
-from .action_choice import choose, combine_heads, heads_used, opposite_classes
+from .action_choice import choose, mean_logits
 from .action_head import ActionHead
 from .backbones import make_backbone
-from .configuration_swinplus import SwinPlusConfig
+from .configuration_swinplus import IN_CHANNELS, SwinPlusConfig
 from .model_card import make_model_card
-from .patch_embedding import Image
-from .training_extras import WeightAverage, drop_history, load_average, loss_weights, random_shift
+from .training_options import WeightAverage, load_average, random_shift
 
-__all__ = ["SwinPlusModel", "SwinPlusPolicy", "combine_heads"]
+__all__ = ["SwinPlusModel", "SwinPlusPolicy", "mean_logits"]
 
 REWARD = "next.reward"
 
@@ -55,18 +53,12 @@ class SwinPlusModel(nn.Module):
                 config.num_classes,
                 config.dropout,
                 config.token_norm,
-                int8=config.int8_heads,
             )
             for dim, grid in zip(self.backbone.out_dims, self.backbone.out_grids, strict=True)
         )
 
     def forward(self, *inputs: Tensor) -> list[Tensor]:
         return [head(f) for head, f in zip(self.heads, self.backbone(*inputs), strict=True)]
-
-    def first_logits(self, x: Image, blocks: int) -> list[Tensor]:
-        """The logits of the first `blocks` heads of an image backbone, which runs no later block:
-        the same values as the first `blocks` of `forward`'s (each block reads only those before it)."""
-        return [head(f) for head, f in zip(self.heads, self.backbone(x, blocks=blocks), strict=False)]
 
 
 class SwinPlusPolicy(PreTrainedPolicy):
@@ -86,8 +78,6 @@ class SwinPlusPolicy(PreTrainedPolicy):
             # The return-to-go the agent asks for in the game: the largest (scaled) horizon return
             # seen in training. A persistent buffer, so it travels in model.safetensors.
             self.register_buffer("target_return", torch.zeros(()))
-        self.register_buffer("opposite", opposite_classes(config.action_names), persistent=False)
-        self._last_press: Tensor | None = None  # reverse_margin: the last press of each game
         self._ema = WeightAverage(self.model, config.ema_decay) if config.ema_decay else None
         self._context: list[tuple[Tensor, Tensor]] = []  # dt at inference: (frame, action) per past step
         self._frames: list[Tensor] = []  # n_obs_steps > 1 at inference: the last frames, oldest first
@@ -143,21 +133,20 @@ class SwinPlusPolicy(PreTrainedPolicy):
         """Start of an episode: forget the `dt` context, the queue of past frames and the memo."""
         self._context = []
         self._frames = []
-        self._last_press = None
         self._memo = None
         self._memo_frame = None
         self._still = None
 
     def queued_frames(self, frame: Tensor) -> tuple[Tensor, ...]:
-        """`n_obs_steps` frames `(B, 3, H, W)` `history_gap` decisions apart, the current one last,
-        unstacked (`patch_embedding.Image`), from a queue of the last `frame_span` frames.
+        """The last `n_obs_steps` frames `(B, 3, H, W)`, the current one last, unstacked
+        (`patch_embedding.Image`), from a queue that `reset` clears.
 
         At an episode's start the first frame fills the queue, as lerobot's delta indices repeat an
         episode's first frame for steps before it in training.
         """
-        n = self.config.frame_span
+        n = self.config.n_obs_steps
         self._frames = ([*self._frames, frame] if self._frames else [frame] * n)[-n:]
-        return tuple(self._frames[:: self.config.history_gap])
+        return tuple(self._frames)
 
     # ---- the dt context -----------------------------------------------------------------------
     def dt_training_inputs(self, batch: dict[str, Tensor]) -> tuple[Tensor, ...]:
@@ -203,10 +192,8 @@ class SwinPlusPolicy(PreTrainedPolicy):
         if self.config.backbone == "dt":
             frames, returns, actions, pad = self.dt_training_inputs(batch)
             return frames, returns, self.withheld(actions), pad
-        x, cfg = self.image_input(batch[self.config.image_key]), self.config
-        if not self.training:
-            return (x,)
-        return (random_shift(drop_history(x, cfg.n_obs_steps, cfg.history_dropout), cfg.augment_shift),)
+        x = self.image_input(batch[self.config.image_key])
+        return (random_shift(x, self.config.augment_shift),) if self.training else (x,)
 
     def withheld(self, actions: Tensor) -> Tensor:
         """`(B, K)` context actions with `dt_action_dropout`'s share set to -1 (withheld): each at
@@ -220,7 +207,7 @@ class SwinPlusPolicy(PreTrainedPolicy):
 
     def image_input(self, image: Tensor) -> Tensor:
         """`(B, 3, H, W)` or `(B, T, 3, H, W)` -> the image backbones' `(B, T * 3, H, W)` input."""
-        expected = self.config.in_channels * self.config.n_obs_steps
+        expected = IN_CHANNELS * self.config.n_obs_steps
         x = image.flatten(1, 2) if image.dim() == 5 else image
         if x.dim() != 4 or x.shape[1] != expected or tuple(x.shape[-2:]) != tuple(self.config.input_size):
             raise ValueError(self._shape_message(f"(B, {self.config.n_obs_steps}, ", image))
@@ -232,7 +219,7 @@ class SwinPlusPolicy(PreTrainedPolicy):
         cfg = self.config
         if (
             frame.dim() != 4
-            or frame.shape[1] != cfg.in_channels
+            or frame.shape[1] != IN_CHANNELS
             or tuple(frame.shape[-2:]) != tuple(cfg.input_size)
         ):
             raise ValueError(self._shape_message("(B, ", frame))
@@ -240,7 +227,7 @@ class SwinPlusPolicy(PreTrainedPolicy):
     def _shape_message(self, lead: str, got: Tensor) -> str:
         cfg = self.config
         return (
-            f"swinplus expects its preprocessor's output {lead}{cfg.in_channels}, {cfg.input_size[0]}, "
+            f"swinplus expects its preprocessor's output {lead}{IN_CHANNELS}, {cfg.input_size[0]}, "
             f"{cfg.input_size[1]}) float, got {tuple(got.shape)}; build the preprocessor with "
             "make_pre_post_processors(policy.config, pretrained_path=CKPT) and pass it the observation "
             "(lerobot.envs.utils.preprocess_observation for a raw env observation)"
@@ -252,9 +239,9 @@ class SwinPlusPolicy(PreTrainedPolicy):
 
     def targets(self, batch: dict[str, Tensor]) -> Tensor:
         """`(B,)` int64 class labels. The action arrives as `(B, 1)`, or `(1, B)` (lerobot's processor
-        gives a collated `(B,)` a batch axis), or with K steps as `(B, K)` or `(B, K, 1)`: `dt`'s
-        context, or the press before the label for `keyframe_weight`. The last step is the label;
-        K is the number of action delta indices the config asks lerobot for (1 without any)."""
+        gives a collated `(B,)` a batch axis), or with `dt`'s context of K steps as `(B, K)` or
+        `(B, K, 1)`. The last step is the label; K is the number of action delta indices the config
+        asks lerobot for (1 without any)."""
         action, n = batch[ACTION], batch[self.config.image_key].shape[0]
         k = len(self.config.action_delta_indices or [0])
         if action.numel() != n * k:
@@ -263,7 +250,7 @@ class SwinPlusPolicy(PreTrainedPolicy):
 
     def head_terms(self, inputs: tuple[Tensor, ...], target: Tensor) -> tuple[Tensor, Tensor]:
         """The step's tensor work: per-head cross-entropies `(heads, B)` and the logged statistics
-        `(2 * heads + 1,)` (each head's mean loss, each head's accuracy, the selected head's accuracy).
+        `(2 * heads + 1,)` (each head's mean loss, each head's accuracy, the accuracy of their mean).
 
         No `.item()` in here: this is the region `compile_model` compiles as one graph, and a host
         read would break it. `forward` turns the statistics into floats with one read.
@@ -271,7 +258,7 @@ class SwinPlusPolicy(PreTrainedPolicy):
         logits = [lg.float() for lg in self.model(*inputs)]  # bf16 under autocast; the loss in fp32
         per_head = torch.stack([F.cross_entropy(lg, target, reduction="none") for lg in logits])
         hits = torch.stack([lg.detach().argmax(-1) == target for lg in logits]).float().mean(1)
-        chosen = combine_heads([lg.detach() for lg in logits], self.config.inference_head)
+        chosen = mean_logits([lg.detach() for lg in logits])
         acc = (chosen.argmax(-1) == target).float().mean()
         return per_head, torch.cat([per_head.detach().mean(1), hits, acc[None]])
 
@@ -283,11 +270,6 @@ class SwinPlusPolicy(PreTrainedPolicy):
             self.target_return.copy_(torch.maximum(self.target_return, inputs[1][:, -1].detach().max()))
         per_head, stats = self._compiled_or_eager("head_terms", self.head_terms)(inputs, target)
         per_sample = (self.head_weights[:, None] * per_head).sum(0)  # (B,)
-        if self.config.action_lead and (pad := batch.get(f"{ACTION}_is_pad")) is not None:
-            # Within `action_lead` of an episode's end lerobot repeats the last press: no label.
-            per_sample = per_sample * ~pad.reshape(len(per_sample), -1)[:, -1]
-        if (weights := loss_weights(self.config, batch, len(per_sample))) is not None:
-            per_sample = per_sample * weights
         n = len(per_head)
         values = stats.tolist()
         info: dict[str, float] = {f"loss_h{k}": values[k] for k in range(n)}
@@ -306,7 +288,7 @@ class SwinPlusPolicy(PreTrainedPolicy):
 
     @torch.no_grad()
     def action_logits(self, batch: dict[str, Tensor]) -> Tensor:
-        """`(B, K)` logits of `config.inference_head` for the current frame of a game.
+        """`(B, K)` logits, the mean of the heads', for the current frame of a game.
 
         `batch[image]` is the current preprocessed frame `(B, 3, H, W)`. With `n_obs_steps` > 1 the
         frame joins the queue of past frames (cleared by `reset`); `dt` reads its episode context,
@@ -315,45 +297,34 @@ class SwinPlusPolicy(PreTrainedPolicy):
         """
         frame = batch[self.config.image_key]
         self.check_frame(frame)
-        used = heads_used(self.config.inference_head, self.config.num_block_outputs)
-        if used is None or self.config.backbone == "dt":
-            forward = self._compiled_or_eager("inference", self.model.forward)
-        else:
-            # One early head: the blocks after it are not run (stage 1's heads skip stage 2).
-            forward = self._compiled_or_eager(
-                f"inference_{used}", partial(self.model.first_logits, blocks=used)
-            )
-        if self.config.int8_heads and self.config.compile_inference:
-            # An eager head refreshes its own int8 copy; a compiled forward cannot.
-            for head in self.model.heads:
-                head.int8.refresh(head.mlp[1])
+        forward = self._compiled_or_eager("inference", self.model.forward)
         if self.config.backbone == "dt":
-            return combine_heads(forward(*self.dt_inference_inputs(frame)), self.config.inference_head)
+            return mean_logits(forward(*self.dt_inference_inputs(frame)))
         previous = self._frames[-1] if self._frames else self._memo_frame
         x = self.queued_frames(frame) if self.config.n_obs_steps > 1 else frame
         repeated = self.repeated_inputs(frame, previous)
         if repeated is None or not bool(repeated.any()):
-            logits = combine_heads(forward(x), self.config.inference_head)
+            logits = mean_logits(forward(x))
         else:
             # Only the games whose input changed are run, as a smaller batch.
             logits = self._memo.clone()
             fresh = ~repeated
             if bool(fresh.any()):
                 rows = x[fresh] if isinstance(x, Tensor) else tuple(f[fresh] for f in x)
-                logits[fresh] = combine_heads(forward(rows), self.config.inference_head)
+                logits[fresh] = mean_logits(forward(rows))
         # Training mode (dropout) leaves no memo: its logits are not the network's fixed function.
         self._memo = None if self.training else logits
         self._memo_frame = frame if self.config.n_obs_steps == 1 else None
         return logits
 
     def repeated_inputs(self, frame: Tensor, previous: Tensor | None) -> Tensor | None:
-        """`(B,)` bool: the games whose whole input (the last `frame_span` frames) equals the one of
+        """`(B,)` bool: the games whose whole input (the last `n_obs_steps` frames) equals the one of
         the step before, whose logits the memo then holds; None when there is no usable memo.
 
         In evaluation the network is a fixed function of its input, and lerobot-eval keeps stepping
         every game of a batch until the longest ends, feeding a finished game its last observation
         (`FreezeAfterEpisodeEnd`); frozen boards repeat frames too. The input repeats when the
-        newest frame has equalled the one before for `frame_span` steps in a row; only that frame
+        newest frame has equalled the one before for `n_obs_steps` steps in a row; only that frame
         is compared (`torch.equal` per game stops at the first difference).
         """
         if self.training or previous is None or previous.shape != frame.shape:
@@ -363,7 +334,7 @@ class SwinPlusPolicy(PreTrainedPolicy):
         self._still = (self._still + 1) * same if self._still is not None else same.long()
         if self._memo is None or self._memo.shape[0] != frame.shape[0]:
             return None
-        return (self._still >= self.config.frame_span).to(frame.device)
+        return (self._still >= self.config.n_obs_steps).to(frame.device)
 
     def _compiled_or_eager(self, name: str, fn: Any) -> Any:
         """`fn`, or its `torch.compile` if the config asks for it (`compile_model` for the training
@@ -377,22 +348,14 @@ class SwinPlusPolicy(PreTrainedPolicy):
             self._compiled[name] = torch.compile(fn, mode=self.config.compile_mode, dynamic=dynamic)
         return self._compiled[name]
 
-    def press(self, logits: Tensor) -> Tensor:
-        """`(B,)` classes from `action_logits`' `(B, K)`, remembered as each game's last press."""
-        cfg = self.config
-        self._last_press = choose(
-            logits, cfg.action_selection, self._last_press, self.opposite, cfg.reverse_margin
-        )
-        return self._last_press
-
     @torch.no_grad()
     def select_action(self, batch: dict[str, Tensor], **kwargs: Any) -> Tensor:
-        """`(B, 1)` int64 class indices: the argmax of `action_logits` (held against reversals within
-        `reverse_margin`), or with `action_selection="sample"` a draw from their softmax.
+        """`(B, 1)` int64 class indices: the argmax of `action_logits`, or with
+        `action_selection="sample"` a draw from their softmax.
 
         `dt` adds the frame and the chosen action to its episode context (cleared by `reset`).
         """
-        action = self.press(self.action_logits(batch))
+        action = choose(self.action_logits(batch), self.config.action_selection)
         if self.config.backbone == "dt":
             frame = batch[self.config.image_key]
             self._context = [*self._context[-(self.config.dt_context - 1) :], (frame, action)]

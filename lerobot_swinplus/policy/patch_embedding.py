@@ -51,9 +51,8 @@ class PatchEncoder(nn.Module):
     `(B, H/ph, W/pw, D)` tokens. For 30 games' two frames, stacking them and one convolution took 40 ms,
     a convolution per frame 14 ms (docs/performance.md).
 
-    Beyond the paper, two optional nonlinear layers (0 = off, the paper's single linear map; see
-    docs/quality.md): `stem` channels of a 3x3 convolution + GELU over the full-resolution image before
-    the patch convolution, and a patch convolution `hidden` wide followed by GELU and a 1x1 layer to `dim`.
+    Beyond the paper, an optional nonlinear layer (`hidden` = 0: off, the paper's single linear map;
+    see docs/quality.md): a patch convolution `hidden` wide followed by GELU and a 1x1 layer to `dim`.
     The first layer stays linear in the image's channels, so the frames still go in unstacked.
     """
 
@@ -63,24 +62,19 @@ class PatchEncoder(nn.Module):
         dim: int,
         patch: tuple[int, int],
         norm: str = "layer",
-        stem: int = 0,
         hidden: int = 0,
     ):
         super().__init__()
-        self.stem = nn.Conv2d(in_channels, stem, 3, padding=1) if stem else None
-        self.proj = nn.Conv2d(stem or in_channels, hidden or dim, kernel_size=patch, stride=patch)
+        self.proj = nn.Conv2d(in_channels, hidden or dim, kernel_size=patch, stride=patch)
         self.out = nn.Conv2d(hidden, dim, 1) if hidden else None
         self.norm = token_norm(norm, dim)
 
     def forward(self, x: Image) -> Tensor:
-        first = self.stem if self.stem is not None else self.proj
         if isinstance(x, Tensor):
-            y = first(x)
+            y = self.proj(x)
         else:
-            conv = partial(F.conv2d, stride=first.stride, padding=first.padding)
-            y = frame_sum(x, first.weight, first.bias, conv)
-        if self.stem is not None:
-            y = self.proj(F.gelu(y))
+            conv = partial(F.conv2d, stride=self.proj.stride, padding=self.proj.padding)
+            y = frame_sum(x, self.proj.weight, self.proj.bias, conv)
         if self.out is not None:
             y = self.out(F.gelu(y))
         return self.norm(y.permute(0, 2, 3, 1))

@@ -5,7 +5,7 @@ sampled evenly across the dataset. Walls and other static objects are in (almost
 survive the median; Ms. Pac-Man, the ghosts and fruit move and are removed. So are the pellets that
 are eaten in most frames, but not those eaten late (the median of the default job's data keeps the
 top and bottom corridors'), so the same uneaten pellet is invisible in one corridor and shows in
-another. `background="empty"` (beyond the paper) takes the empty board instead.
+another (the empty board instead, every pellet eaten, was measured and not adopted: docs/quality.md).
 
 Dynamic Object Extractor (Eq. 1): `p = f_c(i - b)`: subtract the background, then resize to the
 model input and normalise with per-channel statistics of the difference image. The difference is
@@ -38,38 +38,19 @@ from lerobot.processor.factory import make_default_policy_processor_steps, make_
 from torch import Tensor
 from tqdm import tqdm
 
-from .configuration_swinplus import BACKGROUNDS, SwinPlusConfig
+from .configuration_swinplus import SwinPlusConfig
 
 logger = logging.getLogger(__name__)
 
 
-# `empty`: each pixel takes its colour from the frame where it is this dark or darker in only this
-# share of frames. A pellet pixel is floor once eaten, a corridor pixel floor but for passing
-# sprites, a wall pixel always wall. The default job's data: at 0.02 later levels' darker maze wins
-# (wall pixels of the first maze become floor); at 0.05 fragments of sprites remain; 0.1 is the
-# first maze with no pellet left.
-EMPTY_QUANTILE = 0.1
-# ITU-R BT.601 luma weights, to rank a pixel's colours by brightness.
-LUMA = (0.299, 0.587, 0.114)
-
-
-def compute_background(frames: Tensor, method: str = "median") -> tuple[Tensor, Tensor, Tensor]:
+def compute_background(frames: Tensor) -> tuple[Tensor, Tensor, Tensor]:
     """Background Configurator on sampled frames `(T, 3, H, W)` in [0, 1].
 
-    Returns the background `(3, H, W)` and the per-channel mean and std `(3,)` of the difference
-    images `frames - background`, used to normalise the model input. `method` is `median` (the
-    paper's: per pixel and channel) or `empty`: per pixel, the whole colour of the frame whose luma
-    is at the `EMPTY_QUANTILE` of that pixel's (a colour that was on screen, not a mix of channels).
+    Returns the background `(3, H, W)`, the per-pixel and per-channel median, and the per-channel
+    mean and std `(3,)` of the difference images `frames - background`, used to normalise the model
+    input.
     """
-    if method == "median":
-        background = frames.median(dim=0).values
-    elif method == "empty":
-        luma = torch.einsum("tchw,c->thw", frames, torch.tensor(LUMA, dtype=frames.dtype))
-        k = int(EMPTY_QUANTILE * (len(frames) - 1)) + 1
-        index = luma.kthvalue(k, dim=0).indices  # (H, W): the frame each pixel is taken from
-        background = frames.gather(0, index.expand(1, frames.shape[1], *index.shape))[0]
-    else:
-        raise ValueError(f"background method must be one of {BACKGROUNDS}, got {method!r}")
+    background = frames.median(dim=0).values
     diff = frames - background
     mean = diff.mean(dim=(0, 2, 3))
     std = diff.std(dim=(0, 2, 3)).clamp_min(1e-3)
@@ -222,10 +203,9 @@ def make_swinplus_pre_post_processors(
     step = SwinPlusPreprocessorStep(image_key=config.image_key, input_size=config.input_size)
     if dataset_meta is not None:
         frames = sample_dataset_frames(dataset_meta, config.image_key, config.background_frames)
-        step.background, step.mean, step.std = compute_background(frames, config.background)
+        step.background, step.mean, step.std = compute_background(frames)
         logger.info(
-            f"swinplus background ({config.background}) computed from {len(frames)} frames of "
-            f"{dataset_meta.repo_id}"
+            f"swinplus background (median) computed from {len(frames)} frames of {dataset_meta.repo_id}"
         )
     s = make_default_policy_processor_steps(config, dataset_stats)
     return make_policy_processor_pipelines(

@@ -257,11 +257,11 @@ def train_one(
     validation = [sys.executable, "-m", "lerobot_swinplus.jobs.validation", str(ckpt)]
     validation += ["--dataset.root", str(args.dataset_root), "--dataset.repo_id", args.repo_id]
     validation += ["--eval-split", str(EVAL_SPLIT), "--output", str(heldout_file)]
-    held_what = "the selected head on lerobot-train's held-out episodes"
+    held_what = "the mean of the heads on lerobot-train's held-out episodes"
     with Stage(f"{name}: held-out accuracy", held_what, logs / "heldout.log", bar_progress) as stage:
         run(validation, logs / "heldout.log", threads=1)
         heldout = json.loads(heldout_file.read_text())
-        stage.done(f"{heldout['frames']} frames, selected head {heldout['selected']:.3f}")
+        stage.done(f"{heldout['frames']} frames, mean of heads {heldout['mean']:.3f}")
     eval_dir = run_dir / "eval"
     play_what = (
         f"lerobot-eval --env.type=atari, {len(game_seeds)} games on seeds {game_seeds[0]}..{game_seeds[-1]}"
@@ -295,7 +295,7 @@ def train_one(
             "best_score": stats["max"],
             "score_std": round(stats["std"], 1),
             "episodes": len(scores),
-            "heldout_accuracy": round(heldout["selected"], 4),
+            "heldout_accuracy": round(heldout["mean"], 4),
             "steps": steps,
             "seed": seed,
             "protocol": f"lerobot-eval --env.type=atari, sticky 0.25, seeds {game_seeds[0]}..{game_seeds[-1]}",
@@ -308,7 +308,7 @@ def train_one(
         "game_seeds": game_seeds,
         "dataset": dataset,
         "checkpoint": str(ckpt.relative_to(args.output)),
-        "heldout": heldout["selected"],
+        "heldout": heldout["mean"],
         "heldout_heads": heldout["heads"],
         "scores": scores,
         "life_ends": lives,

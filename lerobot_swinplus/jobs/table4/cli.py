@@ -7,7 +7,7 @@ For each backbone (`swinplus`, `swin`, `vit`, `dt`) and each training seed it ru
 held-out split, with the main job's playing policy flags (`--policy-recipe playing`, the default:
 two frames, dropout 0.1, cosine schedule, no per-token LayerNorm where the backbone has that switch)
 or the paper's Table 3 configuration (`--policy-recipe paper`: one frame, LayerNorm, dropout 0.5).
-It measures the held-out accuracy of the selected head(s) (`python -m lerobot_swinplus.jobs.validation`),
+It measures the held-out accuracy of the mean of the heads (`python -m lerobot_swinplus.jobs.validation`),
 plays `lerobot-eval --env.type=atari` on the same game seeds, and writes a model card with those
 figures into the checkpoint (a hub-format folder).
 A random agent (and the expert, unless a main-job report on the same seeds is given) gives the

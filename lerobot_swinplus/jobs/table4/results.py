@@ -47,7 +47,7 @@ def plot_learning_curves(cells: list[dict], path: Path) -> None:
             ax_l.plot(steps, [r["loss"] for r in cell["curves"]], color=f"C{i}", lw=1, label=label)
             ax_a.plot(steps, [r["acc"] for r in cell["curves"]], color=f"C{i}", lw=1, label=label)
     ax_l.set(xlabel="step", ylabel="Eq. 6 loss", title="training loss (one line per seed)")
-    ax_a.set(xlabel="step", ylabel="accuracy", title="training accuracy, selected head(s)", ylim=(0, 1))
+    ax_a.set(xlabel="step", ylabel="accuracy", title="training accuracy, mean of heads", ylim=(0, 1))
     for ax in (ax_l, ax_a):
         ax.grid(alpha=0.3)
         ax.legend()
@@ -86,7 +86,7 @@ def write_results(path: Path, plots: str, info: dict, sweep: list[str] | None = 
         "the swinplus row is not the main job's report figure.",
         f"- Game: {info['protocol']}; {info['episodes_per_ckpt']} episodes per checkpoint, so "
         f"{info['episodes_per_ckpt'] * len(info['seeds'])} per backbone.",
-        "- Accuracy: the held-out accuracy of the head(s) `select_action` uses (`inference_head=mean`), "
+        "- Accuracy: the held-out accuracy of the head(s) `select_action` uses (the mean of the six heads), "
         "mean ± std over training seeds. Best score: the best episode over all seeds. Average score: "
         "mean ± std over training seeds of each seed's mean score. The claims below pair backbones by "
         "training seed and by game seed instead, with standard errors over training seeds.",
