@@ -19,7 +19,7 @@ import pytest
 from dataset_tools.agc_layout import ALE_ACTION_IDS, PAPER_ACTIONS, read_actors, screens_dir, trajectory_path
 from dataset_tools.agc_parser import read_trajectory
 from lerobot_swinplus.game import AtariEnv, recorder
-from lerobot_swinplus.game.record_cli import main
+from lerobot_swinplus.game.record_cli import build_parser, main
 from lerobot_swinplus.game.recorder import RecordingInterrupted, record
 
 GAME = "mspacman"
@@ -176,8 +176,8 @@ def test_pooling_changes_the_screens_not_the_labels(tmp_path: Path) -> None:
     assert differ > STEPS // 4
     with pytest.raises(ValueError, match="--max-pool-frames must be in"):
         record(GAME, 1, tmp_path / "bad", max_pool_frames=5, **kw)
-    with pytest.raises(ValueError, match="--late must be in"):
-        record(GAME, 1, tmp_path / "bad", late=2.0, **kw)
+    with pytest.raises(ValueError, match="--noise must be in"):
+        record(GAME, 1, tmp_path / "bad", **{**kw, "noise": 2.0})
 
 
 def test_ids_append_refuse_and_overwrite(tmp_path: Path) -> None:
@@ -254,10 +254,6 @@ def test_cli(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
         str(tmp_path),
         "--max-steps",
         "3",
-        "--depth",
-        "2",
-        "--shallow-depth",
-        "1",
         "--no-progress",
     ]
     assert main(argv) == 0
@@ -265,6 +261,18 @@ def test_cli(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert json.loads(lines[0])["decisions"] == 3 and json.loads(lines[-1])["episodes"] == 1
     assert main([*argv, "--first-id", "0"]) == 2  # refuses to overwrite
     assert "already exist" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "flag", ["--late", "--keep-frozen", "--ghost-rule", "--depth", "--shallow-depth", "--danger-radius"]
+)
+def test_retired_flags_are_gone(flag: str, capsys: pytest.CaptureFixture[str]) -> None:
+    """The levers measured and not adopted (kept at the git tag `retired-levers`) are neither in the
+    help nor accepted."""
+    assert flag not in build_parser().format_help()
+    with pytest.raises(SystemExit) as e:
+        main(["--output", "unused", flag, "1"])
+    assert e.value.code == 2 and "unrecognized arguments" in capsys.readouterr().err
 
 
 def test_expert_and_random_baselines_share_the_protocol() -> None:

@@ -76,7 +76,7 @@ def test_the_key_changes_with_every_part_and_only_with_them(tmp_path: Path, monk
         bc.key_parts("expert", 1001, {}),
         bc.key_parts("expert", 1000, {"max_episode_steps": 100}),
         bc.key_parts("expert", 1000, {"repeat_action_probability": 0.0}),
-        bc.key_parts("expert", 1000, {"depth": 2}),
+        bc.key_parts("expert", 1000, {"frameskip": 2}),
         bc.key_parts("expert", 1000, {}, sources={**sources, planner: "0" * 64}),
         bc.key_parts(
             "expert", 1000, {}, sources={**sources, "lerobot_swinplus/game/expert/new.py": "0" * 64}

@@ -3,11 +3,17 @@
 from __future__ import annotations
 
 import json
+import math
+import re
 from pathlib import Path
 
 import pytest
 from agc_fixtures import make_agc_root
+from lerobot.datasets import LeRobotDatasetMetadata
 from test_swinplus_train import run_cli
+
+from lerobot_swinplus import SwinPlusPolicy
+from lerobot_swinplus.jobs.commands import parse_train_log
 
 
 @pytest.mark.slow
@@ -32,6 +38,17 @@ def test_converted_agc_fixture_trains(dialect: str, tmp_path: Path) -> None:
         ],
         tmp_path,
     )
-    assert "loss_h0:" in log
-    config = json.loads((out / "checkpoints" / "last" / "pretrained_model" / "config.json").read_text())
-    assert config["action_names"] == ["UP", "RIGHT", "LEFT", "DOWN"]
+    # Both steps ran and logged a finite loss and an accuracy.
+    assert re.findall(r" step:(\d+) ", log) == ["1", "2"]
+    rows = parse_train_log(log, log_freq=1)
+    assert [r["step"] for r in rows] == [1.0, 2.0]
+    for r in rows:
+        assert all(math.isfinite(r[k]) and r[k] > 0 for k in ("loss", "loss_h0")), r
+        assert all(0.0 <= r[k] <= 1.0 for k in ("acc", "acc_h0")), r
+    # The checkpoint of step 2 is written and loads, its classes the dataset's action names in order.
+    ckpt = out / "checkpoints" / "last" / "pretrained_model"
+    assert json.loads((ckpt / "train_config.json").read_text())["steps"] == 2
+    assert (out / "checkpoints" / "000002" / "pretrained_model" / "model.safetensors").is_file()
+    names = LeRobotDatasetMetadata("local/agc_mspacman", root=dataset).features["action"]["names"]
+    policy = SwinPlusPolicy.from_pretrained(ckpt)
+    assert list(policy.config.action_names) == list(names) == ["UP", "RIGHT", "LEFT", "DOWN"]

@@ -11,7 +11,6 @@ import pytest
 from lerobot_swinplus.game.expert import mspacman_ram as ram_map
 from lerobot_swinplus.game.expert.episodes import (
     EXPERT,
-    LATE,
     NOISE,
     POLICY,
     expert_actor,
@@ -19,8 +18,7 @@ from lerobot_swinplus.game.expert.episodes import (
     make_env,
     run_episode,
 )
-from lerobot_swinplus.game.expert.maze import slot_of
-from lerobot_swinplus.game.expert.planner import FRIGHT_MARGIN, LookaheadPlanner
+from lerobot_swinplus.game.expert.planner import LookaheadPlanner
 
 # The intro holds the board for ~60 decisions; 400 decisions include real play and usually a death.
 STEPS = 400
@@ -166,39 +164,11 @@ def test_noise_presses_random_buttons_and_keeps_expert_labels() -> None:
     assert all(d.action == d.label for d in decisions if d.actor == EXPERT and d.label is not None)
 
 
-def test_late_holds_the_press_before_where_the_expert_changes_it() -> None:
-    """`late`: where the expert's label differs from the last press, the last press is held (actor
-    `late`) with that probability; every other labelled state is pressed as labelled. A held press
-    draws again at the next decision, so a turn comes one decision late or more."""
-    env = make_env()
-    decisions = list(run_episode(env, labelled_actor(LookaheadPlanner(), 2, late=0.5), 2, 300))
-    env.close()
-    before, changes, late, runs, run = 0, 0, 0, [], 0  # `before`: the actor starts with class 0 held
-    for d in decisions:
-        if d.label is not None and d.label != before:
-            changes += 1
-        if d.actor == LATE:
-            assert d.label is not None and d.action == before != d.label
-            late, run = late + 1, run + 1
-        else:
-            assert d.actor == EXPERT and d.action == (before if d.label is None else d.label)
-            runs, run = runs + [run] * bool(run), 0
-        before = d.action
-    assert 0.25 < late / changes < 0.75, (late, changes)
-    assert max(runs) >= 2  # some turns come more than one decision late
-
-
 def test_bad_arguments() -> None:
     with pytest.raises(ValueError, match="beta"):
         labelled_actor(LookaheadPlanner(), 0, beta=0.5)  # nobody else to act
     with pytest.raises(ValueError, match="noise"):
         labelled_actor(LookaheadPlanner(), 0, noise=1.5)
-    with pytest.raises(ValueError, match="late must be in"):
-        labelled_actor(LookaheadPlanner(), 0, late=-0.1)
-    with pytest.raises(ValueError, match="shallow_depth"):
-        LookaheadPlanner(depth=2, shallow_depth=3)
-    with pytest.raises(ValueError, match="ghost_rule must be >= 0, got -1"):
-        LookaheadPlanner(ghost_rule=-1)
 
 
 def test_the_expert_plays_the_same_game_whatever_the_observation_pools() -> None:
@@ -211,38 +181,3 @@ def test_the_expert_plays_the_same_game_whatever_the_observation_pools() -> None
         games.append([(d.label, d.action, d.reward) for d in decisions])
         env.close()
     assert games[0] == games[1]
-
-
-def test_the_ghost_rule_strikes_out_only_steps_toward_a_near_hunting_ghost() -> None:
-    """`ghost_rule=4` against the rollouts alone on the same states and tie-break draws: every label
-    that differs is one where the rollouts' press stepped toward a hunting ghost within 4 slots (its
-    next slot nearer the ghost than the player's) and the rule's press does not; the rule fires."""
-    env = make_env()
-    ruled, plain = LookaheadPlanner(ghost_rule=4, seed=2), LookaheadPlanner(seed=2)
-    obs, _ = env.reset(seed=2)
-
-    def toward(ram: np.ndarray, press: int) -> bool:
-        maze, me = ruled._maze, slot_of(*ram_map.player_xy(ram))
-        heading = ram_map.HEADING_TO_PAPER.get(int(ram[ram_map.PLAYER_HEADING]), 0)
-        step = maze.moves[me, press] if maze.moves[me, press] >= 0 else maze.moves[me, heading]
-        ghosts = [slot_of(x, y) for x, y in ram_map.ghosts_xy(ram)]
-        return step >= 0 and any(
-            maze.dist[me, g] <= 4 and maze.dist[step, g] < maze.dist[me, g] for g in ghosts
-        )
-
-    agreed = fired = 0
-    for _ in range(STEPS):
-        plain._rng = copy.deepcopy(ruled._rng)
-        ram, screen = env.ale.getRAM(), obs["pixels"]
-        label, without = ruled.choose(env.ale, screen), plain.choose(env.ale, screen)
-        if label != without:
-            assert int(ram[ram_map.FRIGHT_TIMER]) <= FRIGHT_MARGIN
-            assert toward(ram, without) and not toward(ram, label)
-            fired += 1
-        else:
-            agreed += label is not None
-        obs, _, terminated, _, _ = env.step(0 if label is None else label)
-        if terminated:
-            break
-    env.close()
-    assert fired >= 2 and agreed > 200, (fired, agreed)

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+import math
 import operator
 import os
 import subprocess
@@ -12,6 +13,7 @@ import threading
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+import cv2
 import pytest
 from stop_fixtures import assert_no_training_left, sigterm_once_training
 
@@ -24,7 +26,6 @@ from lerobot_swinplus.jobs.commands import (
     start,
     train_command,
 )
-from lerobot_swinplus.jobs.pipeline.record_stages import round_trajectories
 from lerobot_swinplus.jobs.recipes import SCALES, Recipe, steps_for
 
 BIN = Path(sys.executable).parent
@@ -116,23 +117,11 @@ def test_recipes_validate() -> None:
     with pytest.raises(ValueError, match="noise"):
         Recipe("x", episodes=1, epochs=1.0, noise=2.0)
     assert steps_for(100, 1.0, 16) == 7 and steps_for(1, 0.1, 16) == 1
-    with pytest.raises(ValueError, match="dagger_expert_episodes"):
-        Recipe("x", episodes=4, epochs=1.0, dagger_expert_episodes=5)
     with pytest.raises(ValueError, match="steps"):
         Recipe("x", episodes=4, epochs=1.0, steps=0)
     with pytest.raises(ValueError, match="train_processes"):
         Recipe("x", episodes=4, epochs=1.0, train_processes=0)
     assert Recipe("x", episodes=4, epochs=1.0, train_processes=2).effective_batch_size == 32
-
-
-def test_a_dagger_round_keeps_every_dagger_episode_and_spread_expert_ones() -> None:
-    recorded = list(range(40))  # 32 expert episodes, then two rounds of 4 DAgger episodes
-    assert round_trajectories(recorded, 32, None) is None  # plain aggregation: everything
-    ids = round_trajectories(recorded, 32, 8)
-    assert ids[8:] == list(range(32, 40)) and len(ids) == 16
-    assert ids[:8] == [0, 4, 9, 13, 18, 22, 27, 31]  # first to last, evenly
-    assert round_trajectories(recorded, 32, 32) == recorded
-    assert round_trajectories([0, 1, 2], 2, 1) == [0, 2]
 
 
 @pytest.mark.slow
@@ -218,7 +207,23 @@ def test_main_job_tiny(tmp_path: Path) -> None:
     assert on["episodes"] == 1 and on["seed"] == 2000 and on["actors"] == {"policy": 100}
     assert 0 < on["policy_labelled"] < 100 and 0.0 <= on["policy_agreement"] <= 1.0
     assert f"| the policy's own (seeds 2000..2000) | {on['policy_labelled']} |" in report
-    assert (out / "curves.png").stat().st_size > 0 and (out / "scores.png").stat().st_size > 0
+    # The training curves are the training logs' own figures: the kept candidate's round 0, then the
+    # DAgger round's steps after it; and the figures are whole PNGs of the size `report.py` draws.
+    logs = [(f"train_round0_c{kept}.log", r0["steps"], 0), ("train_round1.log", r1["steps"], r0["steps"])]
+    logged = [
+        row
+        for log, steps, first in logs
+        for row in parse_train_log((out / "logs" / log).read_text(), max(1, steps // 25), first_step=first)
+    ]
+    assert info["curves"] == logged and len(logged) > r1["steps"]  # round 0's rows, then round 1's
+    steps = [row["step"] for row in logged]
+    assert steps == sorted(set(steps)) and r0["steps"] < steps[-1] <= r0["steps"] + r1["steps"]
+    for row in logged:
+        assert all(math.isfinite(row[k]) and row[k] >= 0 for k in ("loss", "loss_h0")), row
+        assert all(0 <= row[k] <= 1 for k in ("acc", "acc_h0")), row
+    for name, size in (("curves.png", (495, 1320)), ("scores.png", (440, 770))):
+        png = cv2.imread(str(out / name))  # 12 x 4.5 and 7 x 4 inches at 110 dpi
+        assert png is not None and png.shape[:2] == size and png.std() > 0, name
 
     # The console: every stage's start and end line, then the score table.
     for stage in STAGES:

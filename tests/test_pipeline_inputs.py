@@ -24,7 +24,6 @@ from lerobot_swinplus.jobs.pipeline.cli import main
         (["--candidates", "0"], "--candidates must be >= 1, got 0"),
         (["--select-episodes", "0"], "--select-episodes must be >= 1, got 0"),
         (["--candidates", "2", "--train-processes", "2"], "exclude `train_processes` > 1, got 2"),
-        (["--episodes", "4", "--dagger-expert-episodes", "9"], "dagger_expert_episodes"),
         (["--max-pool-frames", "0"], "--max-pool-frames must be in [1, frameskip=4], got 0"),
         (["--max-pool-frames", "5"], "--max-pool-frames must be in [1, frameskip=4], got 5"),
         (["--resume", "--overwrite"], "--resume and --overwrite exclude each other"),
@@ -45,6 +44,16 @@ def test_unknown_scale_is_refused_by_the_parser(tmp_path: Path, capsys) -> None:
     with pytest.raises(SystemExit) as e:
         main(["--output", str(out), "--scale", "huge"])
     assert e.value.code == 2 and "--scale" in capsys.readouterr().err and not out.exists()
+
+
+@pytest.mark.parametrize("flags", [["--keep-frozen"], ["--noop-max", "0"], ["--dagger-expert-episodes", "8"]])
+def test_retired_flags_are_refused_by_the_parser(tmp_path: Path, flags: list[str], capsys) -> None:
+    """The levers measured and not adopted (kept at the git tag `retired-levers`) are gone."""
+    out = tmp_path / "run"
+    with pytest.raises(SystemExit) as e:
+        main(["--output", str(out), *flags])
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and f"unrecognized arguments: {' '.join(flags)}" in err and not out.exists()
 
 
 def test_agc_root_that_is_not_an_agc_release(tmp_path: Path) -> None:

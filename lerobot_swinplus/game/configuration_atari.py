@@ -122,10 +122,6 @@ class AtariEnvConfig(EnvConfig):
         register_atari_envs()
         return super().create_envs(n_envs=n_envs, use_async_envs=use_async_envs)
 
-    def check_policy_action_names(self, policy_action_names: list[str] | tuple[str, ...]) -> None:
-        """Raise if a policy's class names (index order) differ from the env's `action_names`."""
-        check_action_names(policy_action_names, self.action_names)
-
     def _follow_policy_on_cli(self) -> None:
         """Adopt (or check against) the action names of the `--policy.path` checkpoint, if any.
 

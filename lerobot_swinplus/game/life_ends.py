@@ -7,9 +7,9 @@ give the points. For each life lost:
 * the **catch** is the first decision of the frozen stretch (nothing that moves moves: the death
   animation) that ends where ALE's `lives` drops;
 * the life is **stalled** when it scored nothing in the `STALL_DECISIONS` playable decisions before
-  the catch: the player was walking corridors it had emptied, the failure `scripts/trace_policy.py`
-  showed. Frozen decisions do not count: the pause before a life's first move lasts ~29 decisions
-  after a death and ~65 at the game's start, and nobody can score in it;
+  the catch: the player was walking corridors it had emptied, the failure that traces of its
+  decisions showed (docs/quality.md). Frozen decisions do not count: the pause before a life's first
+  move lasts ~29 decisions after a death and ~65 at the game's start, and nobody can score in it;
 * else **dithering** when its heading reversed (up <-> down, left <-> right) at least
   `DITHER_REVERSALS` times in the `DITHER_DECISIONS` decisions before the catch;
 * else **caught while scoring**.

@@ -21,7 +21,6 @@ from typing import Any
 from dataset_tools.cli_signals import signals_raise_keyboard_interrupt
 
 from .atari_env import DEFAULT_MAX_POOL_FRAMES
-from .expert.planner import DEFAULT_DANGER_RADIUS, DEFAULT_DEPTH, DEFAULT_SHALLOW_DEPTH
 from .recorder import DEFAULT_NOOP_MAX, SUPPORTED_GAMES, RecordingInterrupted, record
 
 
@@ -59,17 +58,6 @@ def build_parser() -> argparse.ArgumentParser:
         "--noise", type=float, default=0.0, help="probability of a random press instead (default 0)"
     )
     p.add_argument(
-        "--late",
-        type=float,
-        default=0.0,
-        help="probability of holding the press before where the expert changes it (default 0)",
-    )
-    p.add_argument(
-        "--keep-frozen",
-        action="store_true",
-        help="label frozen boards with the held press instead of NOOP (an ablation; default off)",
-    )
-    p.add_argument(
         "--policy", type=Path, help="DAgger: a pretrained_model folder that acts with prob 1 - BETA"
     )
     p.add_argument(
@@ -77,31 +65,6 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=None,
         help="DAgger: probability that the expert acts (default 0 with --policy)",
-    )
-    p.add_argument(
-        "--depth",
-        type=int,
-        default=DEFAULT_DEPTH,
-        help=f"rollout decisions near a ghost (default {DEFAULT_DEPTH})",
-    )
-    p.add_argument(
-        "--shallow-depth",
-        type=int,
-        default=DEFAULT_SHALLOW_DEPTH,
-        help=f"rollout decisions when no ghost is near (default {DEFAULT_SHALLOW_DEPTH})",
-    )
-    p.add_argument(
-        "--danger-radius",
-        type=int,
-        default=DEFAULT_DANGER_RADIUS,
-        help=f"maze slots within which a ghost is near (default {DEFAULT_DANGER_RADIUS}); lower = faster",
-    )
-    p.add_argument(
-        "--ghost-rule",
-        type=int,
-        default=0,
-        help="never step toward a hunting ghost within N slots while another press survives "
-        "(default 0: off; an ablation of the teacher, see docs/quality.md)",
     )
     p.add_argument(
         "--max-steps", type=int, default=None, help="cut episodes after N decisions (default: game over)"
@@ -134,18 +97,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                 frame_skip=args.frame_skip,
                 sticky=args.sticky,
                 max_pool_frames=args.max_pool_frames,
-                depth=args.depth,
-                shallow_depth=args.shallow_depth,
-                danger_radius=args.danger_radius,
-                ghost_rule=args.ghost_rule,
                 max_steps=args.max_steps,
                 noop_max=args.noop_max,
                 noop_phases=_phases(args.noop_phases),
                 noise=args.noise,
-                late=args.late,
                 policy=args.policy,
                 beta=beta,
-                keep_frozen=args.keep_frozen,
                 first_id=args.first_id,
                 overwrite=args.overwrite,
                 progress=not args.no_progress,

@@ -15,11 +15,9 @@ decision k-1 earned, its score the running total, as in AGC. A last row holds th
 terminal flag (1 at game over, 0 when `--max-steps` cut it) and NOOP: the rewards add up to the score.
 
 Who pressed: the expert, unless `--policy CKPT --beta B` (DAgger, Ross et al. 2011: the checkpoint's
-choice with probability 1 - B), `--noise E` (a uniformly random button with probability E,
-DART-style: the states leave the expert's path, the labels stay the expert's) or `--late P` (where
-the expert changes its press, the press before is held with probability P: a late turn, labelled by
-the expert). Presses and actors go to `DEMO_ROOT/actors/mspacman/<id>.csv` (`frame,actor,action`;
-replaying them reproduces the screens).
+choice with probability 1 - B) or `--noise E` (a uniformly random button with probability E,
+DART-style: the states leave the expert's path, the labels stay the expert's). Presses and actors go
+to `DEMO_ROOT/actors/mspacman/<id>.csv` (`frame,actor,action`; replaying them reproduces the screens).
 
 Episodes play `AtariEnv` under the evaluation protocol (sticky actions 0.25 unless `--sticky`; each
 screen is the env's observation, pooled over `--max-pool-frames`), episode e with seed `--seed + e`,
@@ -86,23 +84,17 @@ class RecordSettings:
     frame_skip: int = 4
     sticky: float = 0.25
     max_pool_frames: int = DEFAULT_MAX_POOL_FRAMES
-    depth: int | None = None
-    shallow_depth: int | None = None
-    danger_radius: int | None = None
-    ghost_rule: int | None = None
     max_steps: int | None = None
     noop_max: int = DEFAULT_NOOP_MAX
     noop_phases: tuple[int, ...] = ALL_PHASES
     noise: float = 0.0
-    late: float = 0.0
     policy: str | None = None
     beta: float = 1.0
-    keep_frozen: bool = False
 
     def validate(self) -> None:
         if self.game not in SUPPORTED_GAMES:
             raise ValueError(f"no expert for game {self.game!r}; supported: {', '.join(SUPPORTED_GAMES)}")
-        for flag in ("sticky", "noise", "late", "beta"):
+        for flag in ("sticky", "noise", "beta"):
             if not 0.0 <= (p := getattr(self, flag)) <= 1.0:
                 raise ValueError(f"--{flag} must be in [0, 1], got {p}")
         if not 1 <= self.max_pool_frames <= self.frame_skip:
@@ -171,9 +163,7 @@ class Recorder:
             max_pool_frames=settings.max_pool_frames,
             render_mode="rgb_array",
         )
-        knobs = ("depth", "shallow_depth", "danger_radius", "ghost_rule")
-        given = {k: v for k in knobs if (v := getattr(settings, k)) is not None}
-        self.planner = LookaheadPlanner(frameskip=settings.frame_skip, **given)
+        self.planner = LookaheadPlanner(frameskip=settings.frame_skip)
         self.player = None
         if settings.policy is not None:
             self.player = PolicyPlayer(settings.policy)
@@ -200,7 +190,7 @@ class Recorder:
         sdir.mkdir(parents=True)
         if self.player is not None:
             self.player.reset()
-        actor = labelled_actor(self.planner, seed, other=self.player, beta=s.beta, noise=s.noise, late=s.late)
+        actor = labelled_actor(self.planner, seed, other=self.player, beta=s.beta, noise=s.noise)
         noop = noop_frames_for(seed, s.noop_max, s.noop_phases)
         rows: list[AgcRow] = []
         pressed: list[tuple[int, str, int]] = []
@@ -220,10 +210,8 @@ class Recorder:
             for d in run_episode(self.env, actor, seed, s.max_steps, noop_frames=noop):
                 k = len(rows)
                 write_screen(sdir / f"{k}.png", d.screen)
-                if d.label is not None:
-                    label = ALE_ACTION_IDS[PAPER_ACTIONS[d.label]]
-                else:  # a frozen board: NOOP, or (an ablation) the press that was held
-                    label = d.ale_action if s.keep_frozen else NOOP
+                # A frozen board (no label) is written as NOOP, which the converter drops.
+                label = NOOP if d.label is None else ALE_ACTION_IDS[PAPER_ACTIONS[d.label]]
                 # Row k: the state seen at decision k, the expert's label, what decision k-1 earned.
                 rows.append(AgcRow(frame=k, reward=reward_in, score=score, terminal=False, action=label))
                 pressed.append((k, d.actor, d.ale_action))
@@ -262,7 +250,6 @@ class Recorder:
             "actors": dict(sorted(Counter(a for _, a, _ in pressed).items())),
             "noop_frames": noop,
             "noise": s.noise,
-            "late": s.late,
             "max_pool_frames": s.max_pool_frames,
             "policy": s.policy,
             "beta": s.beta,
@@ -301,18 +288,12 @@ def record(
     *,
     sticky: float = 0.25,
     max_pool_frames: int = DEFAULT_MAX_POOL_FRAMES,
-    depth: int | None = None,
-    shallow_depth: int | None = None,
-    danger_radius: int | None = None,
-    ghost_rule: int | None = None,
     max_steps: int | None = None,
     noop_max: int = DEFAULT_NOOP_MAX,
     noop_phases: Sequence[int] = ALL_PHASES,
     noise: float = 0.0,
-    late: float = 0.0,
     policy: str | Path | None = None,
     beta: float = 1.0,
-    keep_frozen: bool = False,
     first_id: int | None = None,
     overwrite: bool = False,
     progress: bool = True,
@@ -326,15 +307,11 @@ def record(
         frame_skip: emulator frames per decision (ALE v5: 4).
         sticky: ALE repeat_action_probability (v5: 0.25).
         max_pool_frames: screens pool the decision's last this many emulator frames (`AtariEnv`).
-        depth, shallow_depth, danger_radius, ghost_rule: `LookaheadPlanner`'s knobs (None: its default).
         max_steps: cut each episode after this many decisions (None: play to game over).
         noop_max: longest no-op start, in emulator frames.
         noop_phases: the phases (start length mod 4) a no-op start may have; see `noop_frames_for`.
         noise: probability that a random button replaces a press.
-        late: probability that the press before is held where the expert changes it (`labelled_actor`).
         policy, beta: DAgger; the checkpoint acts with probability 1 - beta.
-        keep_frozen: label frozen boards with the press that was held instead of NOOP (the old
-            behaviour, kept for the ablation in docs/quality.md).
         first_id, overwrite: see `plan_ids`.
         workers: episodes played at a time, each in its own process.
 
@@ -346,18 +323,12 @@ def record(
         frame_skip=frame_skip,
         sticky=sticky,
         max_pool_frames=max_pool_frames,
-        depth=depth,
-        shallow_depth=shallow_depth,
-        danger_radius=danger_radius,
-        ghost_rule=ghost_rule,
         max_steps=max_steps,
         noop_max=noop_max,
         noop_phases=tuple(int(p) for p in noop_phases),
         noise=noise,
-        late=late,
         policy=None if policy is None else str(policy),
         beta=beta,
-        keep_frozen=keep_frozen,
     )
     settings.validate()
     for flag, count in (("episodes", episodes), ("workers", workers)):

@@ -27,15 +27,8 @@ class Recipe:
     record_max_steps: int | None = None  # cap on decisions per recorded episode (None: to game over)
     dagger_rounds: int = 0
     dagger_episodes: int = 8  # episodes recorded per round
-    dagger_beta: float = 0.0  # probability that the expert presses in a DAgger episode
     dagger_steps: int = 1000  # training steps per round
-    # Expert episodes kept beside all DAgger episodes in a round's dataset, evenly spaced over the
-    # recorded ones; None keeps them all (DAgger's plain aggregation, where a short round sees each
-    # new frame a fraction of a time).
-    dagger_expert_episodes: int | None = None
     workers: int = 2  # recording processes
-    noop_max: int | None = None  # agc-record's longest no-op start (None: its default)
-    keep_frozen: bool = False  # label frozen boards with the held press instead of NOOP (an ablation)
     steps: int | None = None  # round-0 training steps; fixes the budget whatever the frames recorded
     # `fast_training_args()`: bf16 autocast and the compiled training step where the hardware has bf16.
     # The same model and updates within rounding; the compilation costs ~80 s per lerobot-train run.
@@ -78,17 +71,12 @@ class Recipe:
             raise ValueError(f"`onpolicy_episodes` must be >= 0, got {self.onpolicy_episodes}")
         if self.epochs <= 0:
             raise ValueError(f"`epochs` must be > 0, got {self.epochs}")
-        if self.dagger_expert_episodes is not None and not 1 <= self.dagger_expert_episodes <= self.episodes:
-            raise ValueError(
-                f"`dagger_expert_episodes` must be in [1, episodes={self.episodes}], got "
-                f"{self.dagger_expert_episodes}"
-            )
         if self.steps is not None and self.steps < 1:
             raise ValueError(f"`steps` must be >= 1, got {self.steps}")
         if self.dagger_rounds < 0:
             raise ValueError(f"`dagger_rounds` must be >= 0, got {self.dagger_rounds}")
-        if not (0.0 <= self.noise <= 1.0 and 0.0 <= self.dagger_beta <= 1.0):
-            raise ValueError(f"noise and dagger_beta must be in [0, 1], got {self.noise}, {self.dagger_beta}")
+        if not 0.0 <= self.noise <= 1.0:
+            raise ValueError(f"`noise` must be in [0, 1], got {self.noise}")
 
 
 # The measured recipe (docs/quality.md): no per-token LayerNorm, two frames, cosine learning rate,

@@ -33,7 +33,7 @@ def plot_curves(rows: list[dict[str, float]], path: Path, round_starts: list[flo
     for h in heads:
         ax_l.plot(steps, [r[f"loss_h{h}"] for r in rows], lw=1, label=f"head {h}")
         ax_a.plot(steps, [r[f"acc_h{h}"] for r in rows], lw=1, label=f"head {h}")
-    ax_a.plot(steps, [r["acc"] for r in rows], "k-", lw=2, label="selected head(s)")
+    ax_a.plot(steps, [r["acc"] for r in rows], "k-", lw=2, label="mean of heads")
     ax_l.set(xlabel="step", ylabel="cross-entropy", title="training loss")
     ax_a.set(xlabel="step", ylabel="accuracy", title="training accuracy (per batch window)", ylim=(0, 1))
     for ax in (ax_l, ax_a):
@@ -180,8 +180,8 @@ def _onpolicy_lines(info: dict[str, Any]) -> list[str]:
         "",
         "| states | decisions | agreement with the expert |",
         "|---|---|---|",
-        f"| the expert's (held-out episode), selected head | {info['heldout']['frames']} | "
-        f"{info['heldout']['selected']:.3f} |",
+        f"| the expert's (held-out episode), mean of heads | {info['heldout']['frames']} | "
+        f"{info['heldout']['mean']:.3f} |",
         f"| the policy's own ({seeds}) | {on['policy_labelled']} | {on['policy_agreement']:.3f} |",
         "",
         f"Its scores in those games: mean {np.mean(scores):.1f} +- {np.std(scores):.1f} "
@@ -242,12 +242,8 @@ def write_report(out: Path, info: dict[str, Any]) -> Path:
         f"- source: {d['source']}",
         f"- expert demonstrations: {d['expert_episodes']} episodes, mean score {d['expert_mean_score']:.0f}, "
         f"{d['expert_decisions']} decisions of which {d['expert_frozen']} on frozen boards "
-        + (
-            "(kept, labelled with the held press: `--keep-frozen`)"
-            if rec.get("keep_frozen")
-            else "(NOOP, dropped by agc-to-lerobot)"
-        )
-        + f": {d['expert_frames']} training frames; exploration noise {rec['noise']}",
+        f"(NOOP, dropped by agc-to-lerobot): {d['expert_frames']} training frames; "
+        f"exploration noise {rec['noise']}",
         f"- episodes differ: the longest common prefix of labelled decisions between two recorded "
         f"episodes is {d['max_common_prefix']}",
         f"- held-out: {d['heldout_frames']} frames of {d['heldout_episodes']} expert episode(s) recorded "
@@ -284,15 +280,11 @@ def write_report(out: Path, info: dict[str, Any]) -> Path:
         "",
         f"{info['heldout']['frames']} frames of the held-out episode(s), last checkpoint.",
         "",
-        "| head | "
-        + " | ".join(info["heldout"]["heads"])
-        + " | mean of heads | selected (`"
-        + info["heldout"]["inference_head"]
-        + "`) |",
-        "|---" * (len(info["heldout"]["heads"]) + 3) + "|",
+        "| head | " + " | ".join(info["heldout"]["heads"]) + " | mean of heads (played) |",
+        "|---" * (len(info["heldout"]["heads"]) + 2) + "|",
         "| accuracy | "
         + " | ".join(f"{v:.3f}" for v in info["heldout"]["heads"].values())
-        + f" | {info['heldout']['mean']:.3f} | {info['heldout']['selected']:.3f} |",
+        + f" | {info['heldout']['mean']:.3f} |",
         "",
         *_onpolicy_lines(info),
         "## Game score",

@@ -6,7 +6,7 @@ Every agent acts through `AtariEnv` with the same arguments lerobot-eval's `--en
 seeds.
 
 An actor returns a `Choice` per decision: the class it presses, and the expert's label for the state
-(which may differ from the press: exploration noise, a late press, or a policy acting under DAgger). A
+(which may differ from the press: exploration noise, or a policy acting under DAgger). A
 label of None marks a frozen board, where no action changes the game.
 """
 
@@ -22,9 +22,9 @@ import numpy as np
 from dataset_tools.agc_layout import PAPER_ACTIONS
 
 from ..atari_env import AtariEnv
-from .planner import DEFAULT_DANGER_RADIUS, DEFAULT_DEPTH, DEFAULT_SHALLOW_DEPTH, LookaheadPlanner
+from .planner import LookaheadPlanner
 
-EXPERT, LATE, NOISE, POLICY, RANDOM = "expert", "late", "noise", "policy", "random"
+EXPERT, NOISE, POLICY, RANDOM = "expert", "noise", "policy", "random"
 
 
 @dataclass(frozen=True)
@@ -35,8 +35,7 @@ class Choice:
         action: the class index pressed in the env.
         label: the expert's choice for this state (a class index), None on a frozen board or when
             nobody labels (the random agent).
-        actor: who chose `action`: `expert`, `late` (the press before held where the expert changed
-            it), `noise` (a uniformly random press), `policy` or `random`.
+        actor: who chose `action`: `expert`, `noise` (a uniformly random press), `policy` or `random`.
     """
 
     action: int
@@ -114,7 +113,6 @@ def labelled_actor(
     other: Callable[[np.ndarray], int] | None = None,
     beta: float = 1.0,
     noise: float = 0.0,
-    late: float = 0.0,
 ) -> Actor:
     """An actor whose every state is labelled by a fresh planner decision.
 
@@ -124,32 +122,22 @@ def labelled_actor(
     states drift off the expert's path, the labels stay the expert's). `other` sees every screen, also
     when the expert acts, so a policy that stacks frames keeps its history.
 
-    With probability `late`, where the expert's label differs from the last press, the last press is
-    held instead: the actor turns one decision late, or more (each later decision draws again), the
-    error a trained policy makes at the decisions where the expert changes its press and in the
-    decisions before it is caught (docs/quality.md). The states after a missed turn or reversal are
-    then in the data, labelled by the expert.
-
     Args:
         planner: the expert; reset here with `seed`.
         seed: seeds the planner's tie-breaks and the draws of `beta` and `noise`.
         other: the class a second agent presses for a screen; required when `beta < 1`.
         beta: probability that the expert's label is pressed.
         noise: probability that a random class replaces the press.
-        late: probability that the expert's changed press is replaced by the last press.
     """
     if not 0.0 <= beta <= 1.0:
         raise ValueError(f"beta must be in [0, 1], got {beta}")
     if not 0.0 <= noise <= 1.0:
         raise ValueError(f"noise must be in [0, 1], got {noise}")
-    if not 0.0 <= late <= 1.0:
-        raise ValueError(f"late must be in [0, 1], got {late}")
     if beta < 1.0 and other is None:
         raise ValueError(f"beta={beta} < 1 needs another agent to act")
     planner.reset(seed)
     # Separate streams: the noise draws are the same whether or not a second agent takes part.
     beta_rng, noise_rng = np.random.default_rng([seed, 1]), np.random.default_rng([seed, 2])
-    late_rng = np.random.default_rng([seed, 3])
     last = [0]
 
     def act(env: AtariEnv, screen: np.ndarray) -> Choice:
@@ -160,8 +148,6 @@ def labelled_actor(
             action, actor = other_action, POLICY
         else:
             action, actor = (last[0] if label is None else label), EXPERT
-            if late and action != last[0] and late_rng.random() < late:
-                action, actor = last[0], LATE
         if noise and noise_rng.random() < noise:
             action, actor = int(noise_rng.integers(env.action_space.n)), NOISE
         last[0] = action
@@ -205,9 +191,6 @@ def _summarise(decisions: Iterator[Decision], seed: int, n_actions: int) -> dict
 def play_expert_episode(
     seed: int,
     max_episode_steps: int | None = None,
-    depth: int = DEFAULT_DEPTH,
-    shallow_depth: int = DEFAULT_SHALLOW_DEPTH,
-    danger_radius: int = DEFAULT_DANGER_RADIUS,
     **env_kwargs: Any,
 ) -> dict[str, Any]:
     """One expert episode: `{"seed", "score", "length", "terminated", "action_counts", "seconds"}`
@@ -217,16 +200,10 @@ def play_expert_episode(
         seed: `reset(seed=seed)`, as lerobot-eval seeds its episodes (`--seed` + episode index).
         max_episode_steps: cut after this many decisions, like `--env.max_episode_steps` (None: until
             game over or ALE's 108,000-frame cap).
-        depth, shallow_depth, danger_radius: see `LookaheadPlanner` (lower = faster, weaker).
         env_kwargs: `AtariEnv` arguments, e.g. `repeat_action_probability`, `frameskip`.
     """
     env = make_env(**env_kwargs)
-    planner = LookaheadPlanner(
-        depth=depth,
-        shallow_depth=shallow_depth,
-        danger_radius=danger_radius,
-        frameskip=env_kwargs.get("frameskip", 4),
-    )
+    planner = LookaheadPlanner(frameskip=env_kwargs.get("frameskip", 4))
     try:
         actor = expert_actor(planner, seed)
         return _summarise(run_episode(env, actor, seed, max_episode_steps), seed, env.action_space.n)

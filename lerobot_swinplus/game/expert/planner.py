@@ -31,13 +31,7 @@ Ties: the current heading gets HEADING_BONUS (equal choices are labelled the way
 other exact ties are broken by a seeded random draw (`seed`), so two episodes part ways at the first
 choice that does not matter to the planner.
 
-Ghost rule (`ghost_rule` R, default 0 = off): a press that steps toward a hunting ghost within R slots
-(its next slot nearer the ghost than the player's) is struck out while another press survives its
-rollout, and the best of the rest is chosen. That rule follows from what two screens show (the
-ghosts' places and colours, the player's heading), where the rollouts' choices near a ghost come from
-an exact emulation of it (an ablation of the teacher, docs/quality.md).
-
-Speed: `depth` decisions per rollout when a ghost is within `danger_radius` slots, `shallow_depth`
+Speed: DEPTH decisions per rollout when a ghost is within DANGER_RADIUS slots, SHALLOW_DEPTH
 otherwise; no rollout for a button that points into walls all along the reachable path.
 """
 
@@ -52,10 +46,20 @@ from dataset_tools.agc_layout import ALE_ACTION_IDS, PAPER_ACTIONS
 from . import mspacman_ram as ram_map
 from .maze import UNREACHABLE, MazeGraph, slot_of
 
-# Defaults: see docs/env_and_expert.md for the measured speed / score trade-off.
-DEFAULT_DEPTH = 3
-DEFAULT_SHALLOW_DEPTH = 2
-DEFAULT_DANGER_RADIUS = 4
+# The look-ahead, measured in full games (docs/env_and_expert.md, "Measurements"). Decisions per rollout
+# with a ghost near: 3 is the fastest setting measured (seeds 0-3: mean 7,788, 2.6x the AGC human
+# mean). 4 plays much longer games (18,866) and a policy learns less from it: a depth-4 teacher, its
+# games cut to the same number of frames, trained policies that scored -755.9 +- 315.1 against this
+# one over six paired training seeds (docs/quality.md rows 69-69e).
+DEPTH = 3
+# Decisions per rollout with no ghost near: 2 reach the next slot along most paths, so the held heading
+# and the way out differ. One did not: with it (and a held-choice cache, since removed) the player stood
+# still in 38-45 % of the decisions, pinned against walls for up to 240.
+SHALLOW_DEPTH = 2
+# Maze slots within which a ghost counts as near. 3 halved the mean score of the first planner (3,750
+# against 8,214 at 4 on seeds 0-9); 5 scored no more at depth 4 (18,064 against 18,866 on seeds 0-3)
+# and took ~15 % longer per decision.
+DANGER_RADIUS = 4
 DEATH_PENALTY = 10_000.0
 # Larger than any pellet-distance difference (PELLET_WEIGHT * PELLET_DISTANCE_CAP), smaller than the
 # ghost terms: standing against a wall is never a way to wait for pellets, but can beat a ghost.
@@ -83,31 +87,11 @@ class LookaheadPlanner:
     """Chooses a paper action index (0 UP, 1 RIGHT, 2 LEFT, 3 DOWN) from the real emulator's state.
 
     Args:
-        depth: decisions per rollout when a hunting ghost is within `danger_radius` slots.
-        shallow_depth: decisions per rollout otherwise (2 reaches the next slot along most paths).
-        danger_radius: maze distance (slots) under which a ghost counts as near.
         frameskip: emulator frames per decision (must match the real env).
         seed: seeds the tie-break draws (`reset(seed)` reseeds them per episode).
-        ghost_rule: the ghost rule's distance in slots (0: no rule); see the module docstring.
     """
 
-    def __init__(
-        self,
-        depth: int = DEFAULT_DEPTH,
-        shallow_depth: int = DEFAULT_SHALLOW_DEPTH,
-        danger_radius: int = DEFAULT_DANGER_RADIUS,
-        frameskip: int = 4,
-        seed: int = 0,
-        ghost_rule: int = 0,
-    ) -> None:
-        if not 1 <= shallow_depth <= depth:
-            raise ValueError(f"need 1 <= shallow_depth <= depth, got {shallow_depth}, {depth}")
-        if danger_radius < 0:
-            raise ValueError(f"danger_radius must be >= 0, got {danger_radius}")
-        if ghost_rule < 0:
-            raise ValueError(f"ghost_rule must be >= 0, got {ghost_rule}")
-        self.ghost_rule = ghost_rule
-        self.depth, self.shallow_depth, self.danger_radius = depth, shallow_depth, danger_radius
+    def __init__(self, frameskip: int = 4, seed: int = 0) -> None:
         self.ale = ale_py.ALEInterface()
         self.ale.setLoggerMode(ale_py.LoggerMode.Error)
         # No sticky actions: a rollout must be a function of the restored state only.
@@ -142,22 +126,18 @@ class LookaheadPlanner:
         values, heading = found
         values[heading] += HEADING_BONUS
         values += TIE_NOISE * self._rng.random(len(values))
-        if self.ghost_rule:
-            toward, alive = self._toward_hunter(real_ale, heading), values > -DEATH_PENALTY / 2
-            if (alive & ~toward).any():
-                values[toward] = -np.inf
         return int(np.argmax(values))
 
     def press_values(
-        self, real_ale: ale_py.ALEInterface, screen: np.ndarray, depth: int | None = None
+        self, real_ale: ale_py.ALEInterface, screen: np.ndarray
     ) -> tuple[np.ndarray, int] | None:
         """The rollout value of each press and the heading's paper index, before `choose` adds the
         heading bonus and the tie-breaks; None when no action can change the game.
 
         Returns `(n_actions,)` values, -inf for a press not tried (into walls all along the path, its
         rollout would repeat the heading's). Call once per decision, in order: it remembers the state
-        to tell a frozen board. `depth`: look-ahead decisions, by default `depth` near a ghost and
-        `shallow_depth` elsewhere.
+        to tell a frozen board. Each rollout looks DEPTH decisions ahead near a ghost, SHALLOW_DEPTH
+        elsewhere.
         """
         ram = real_ale.getRAM()
         moving = ram[ram_map.MOVING_BYTES].tobytes()
@@ -169,8 +149,7 @@ class LookaheadPlanner:
             return None
         maze = self._maze_for(screen)
         slot = slot_of(*ram_map.player_xy(ram))
-        if depth is None:
-            depth = self.depth if self._ghost_near(maze, ram, slot) else self.shallow_depth
+        depth = DEPTH if self._ghost_near(maze, ram, slot) else SHALLOW_DEPTH
         heading = ram_map.HEADING_TO_PAPER.get(int(ram[ram_map.PLAYER_HEADING]), 0)
         lives = real_ale.lives()
         start_xy = (int(ram[ram_map.PLAYER_X]), int(ram[ram_map.PLAYER_Y]))
@@ -179,22 +158,6 @@ class LookaheadPlanner:
             values[a] = self._rollout_value(maze, state, a, depth, lives, start_xy)
         self.plans += 1
         return values, heading
-
-    def _toward_hunter(self, real_ale: ale_py.ALEInterface, heading: int) -> np.ndarray:
-        """`(n_actions,)` bool: the presses whose next slot is nearer than the player's to a hunting ghost
-        within `ghost_rule` slots (a press into a wall moves along the heading; none while frightened)."""
-        ram = real_ale.getRAM()
-        toward = np.zeros(len(self._actions), dtype=bool)
-        if int(ram[ram_map.FRIGHT_TIMER]) > FRIGHT_MARGIN:
-            return toward
-        moves, dist, slot = self._maze.moves, self._maze.dist, slot_of(*ram_map.player_xy(ram))
-        near = [
-            g for g in (slot_of(x, y) for x, y in ram_map.ghosts_xy(ram)) if dist[slot, g] <= self.ghost_rule
-        ]
-        for a in range(len(toward)):
-            step = moves[slot, a] if moves[slot, a] >= 0 else moves[slot, heading]
-            toward[a] = step >= 0 and any(dist[step, g] < dist[slot, g] for g in near)
-        return toward
 
     def _no_action_matters(self, state: ale_py.ALEState) -> bool:
         """Whether one decision of each button leads to the same RAM (inputs are being ignored)."""
@@ -234,8 +197,8 @@ class LookaheadPlanner:
         return self._maze
 
     def _ghost_near(self, maze: MazeGraph, ram: np.ndarray, player: int) -> bool:
-        """Whether any ghost is within `danger_radius` slots (frightened ones count: they may recover)."""
-        return any(maze.dist[player, slot_of(x, y)] <= self.danger_radius for x, y in ram_map.ghosts_xy(ram))
+        """Whether any ghost is within DANGER_RADIUS slots (frightened ones count: they may recover)."""
+        return any(maze.dist[player, slot_of(x, y)] <= DANGER_RADIUS for x, y in ram_map.ghosts_xy(ram))
 
     def _rollout_value(
         self,

@@ -83,11 +83,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--dagger-rounds", type=int, help="DAgger rounds after round 0 (overrides the scale)")
     p.add_argument("--dagger-episodes", type=int, help="episodes recorded per DAgger round")
     p.add_argument("--dagger-steps", type=int, help="training steps per DAgger round (overrides the scale)")
-    p.add_argument(
-        "--dagger-expert-episodes",
-        type=int,
-        help="expert episodes kept beside the DAgger episodes in a round's data (default: the scale's)",
-    )
     p.add_argument("--eval-episodes", type=int, default=30)
     p.add_argument(
         "--onpolicy-episodes",
@@ -110,10 +105,6 @@ def build_parser() -> argparse.ArgumentParser:
         help="each screen the pixel-wise max of a decision's last N emulator frames, in the recording and "
         f"in every game (1..{DEFAULT_FRAMESKIP}; overrides the scale's; an AGC release's screens are single "
         "frames, so --agc-root takes only 1)",
-    )
-    p.add_argument("--noop-max", type=int, help="agc-record's longest no-op start (0: no diverse starts)")
-    p.add_argument(
-        "--keep-frozen", action="store_true", help="label frozen boards with the held press (an ablation)"
     )
     p.add_argument("--overwrite", action="store_true", help="replace a non-empty --output")
     p.add_argument(
@@ -151,11 +142,8 @@ def recipe_from(args: argparse.Namespace) -> Recipe:
         "dagger_rounds": args.dagger_rounds,
         "dagger_episodes": args.dagger_episodes,
         "dagger_steps": args.dagger_steps,
-        "dagger_expert_episodes": args.dagger_expert_episodes,
         "noise": args.noise,
         "max_pool_frames": args.max_pool_frames,
-        "noop_max": args.noop_max,
-        "keep_frozen": args.keep_frozen or None,
         "onpolicy_episodes": args.onpolicy_episodes,
     }
     recipe = replace(recipe, **{k: v for k, v in overrides.items() if v is not None})
@@ -174,12 +162,10 @@ _AT_LEAST = {
     "dagger_rounds": 0,
     "dagger_episodes": 1,
     "dagger_steps": 1,
-    "dagger_expert_episodes": 1,
     "eval_episodes": 1,
     "eval_batch_size": 1,
     "expert_episodes": 1,
     "max_episode_steps": 1,
-    "noop_max": 0,
     "onpolicy_episodes": 0,
 }
 

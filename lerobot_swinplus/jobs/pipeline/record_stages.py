@@ -30,6 +30,10 @@ TRAIN_PHASES = (0, 1, 2)
 # Round r of DAgger records with seeds DAGGER_SEED + 100 r + i.
 DAGGER_SEED = 10_000
 
+# The probability that the expert presses in a DAgger episode: 0, the policy plays every decision and
+# the expert only labels, as in every DAgger round measured (docs/quality.md rows 5, 7, 14, 37-37c).
+DAGGER_BETA = 0.0
+
 # The on-policy episodes' seeds: apart from the evaluation's 1000.. and the recordings' (0.., 500, 10000..).
 ONPOLICY_SEED = 2000
 
@@ -38,10 +42,6 @@ def record_command(
     root: Path, episodes: int, seed: int, recipe: Recipe, *extra: str, progress: bool = True
 ) -> list[str]:
     cap = ["--max-steps", str(recipe.record_max_steps)] if recipe.record_max_steps else []
-    if recipe.noop_max is not None:
-        cap += ["--noop-max", str(recipe.noop_max)]
-    if recipe.keep_frozen:
-        cap += ["--keep-frozen"]
     return [
         bin_path("agc-record"),
         "--game",
@@ -60,15 +60,11 @@ def record_command(
     ]
 
 
-def convert_command(
-    root: Path, dataset: Path, agc_release: bool, trajectories: list[int] | None = None
-) -> list[str]:
-    ids = ["--trajectories", ",".join(map(str, trajectories))] if trajectories is not None else []
+def convert_command(root: Path, dataset: Path, agc_release: bool) -> list[str]:
     return [bin_path("agc-to-lerobot"), str(root), "--game", GAME, "--output", str(dataset)] + [
         "--repo-id",
         REPO_ID,
         *spacing_args(agc_release),
-        *ids,
     ]
 
 
@@ -108,8 +104,8 @@ def record_stage(job: Job) -> dict:
             log,
             threads=1,
         )
-        # The held-out episode is always plain expert play in its own phase, whatever the ablation.
-        held_recipe = replace(rec, workers=1, noop_max=None, keep_frozen=False)
+        # The held-out episode is plain expert play (no noise) in its own phase.
+        held_recipe = replace(rec, workers=1)
         held_log = job.logs / "record_heldout.log"
         held = start(
             record_command(
@@ -129,16 +125,13 @@ def record_stage(job: Job) -> dict:
         read_record_summary(finish(held, held_log))
         stage.done(
             f"{summary['episodes']} episodes, expert mean score {summary['mean_score']:.0f}, "
-            f"{summary['training_frames']} training frames ({summary['frozen']} frozen decisions "
-            + ("kept with the held press)" if rec.keep_frozen else "marked NOOP)")
+            f"{summary['training_frames']} training frames ({summary['frozen']} frozen decisions marked NOOP)"
         )
     job.timed("record", t0)
     return job.complete("record", summary)
 
 
-def convert_stage(
-    job: Job, root: Path, dataset: Path, name: str, trajectories: list[int] | None = None
-) -> dict:
+def convert_stage(job: Job, root: Path, dataset: Path, name: str) -> dict:
     if (done := job.result(f"convert_{name}")) is not None:
         return done
     job.clear(dataset)
@@ -147,7 +140,7 @@ def convert_stage(
     with Stage(
         f"convert {name}", f"agc-to-lerobot {root.name}/ -> {dataset.relative_to(job.out)}/", log
     ) as stage:
-        run(convert_command(root, dataset, bool(job.args.agc_root), trajectories), log)
+        run(convert_command(root, dataset, bool(job.args.agc_root)), log)
         size = dataset_size(dataset)
         stage.done(f"{size['frames']} frames in {size['episodes']} episodes")
     job.timed("convert", t0)
@@ -164,14 +157,16 @@ def dagger_stage(job: Job, r: int, ckpt: Path) -> dict:
     rollback(job.demos, GAME, keep=rec.episodes + (r - 1) * rec.dagger_episodes)
     t0 = time.perf_counter()
     log = job.logs / f"dagger_round{r}.log"
-    what = f"agc-record --policy <round {r - 1} checkpoint> --beta {rec.dagger_beta}, {rec.dagger_episodes} episodes"
+    what = (
+        f"agc-record --policy <round {r - 1} checkpoint> --beta {DAGGER_BETA}, {rec.dagger_episodes} episodes"
+    )
     with Stage(f"dagger round {r}", what, log, bar_progress) as stage:
         cmd = record_command(job.demos, rec.dagger_episodes, DAGGER_SEED + 100 * r, rec, *_pool(job))
         cmd += [
             "--policy",
             str(ckpt),
             "--beta",
-            str(rec.dagger_beta),
+            str(DAGGER_BETA),
             "--noop-phases",
             ",".join(map(str, TRAIN_PHASES)),
         ]
@@ -224,17 +219,3 @@ def rollback(root: Path, game: str, keep: int) -> None:
     if extra and summary.exists():
         lines = [ln for ln in summary.read_text().splitlines() if json.loads(ln)["traj_id"] < keep]
         summary.write_text("".join(ln + "\n" for ln in lines))
-
-
-def round_trajectories(recorded: list[int], expert_episodes: int, keep: int | None) -> list[int] | None:
-    """The trajectory ids a DAgger round trains on: every DAgger episode (ids after the first
-    `expert_episodes`) and `keep` expert episodes spread evenly over the recorded ones; None = all."""
-    if keep is None:
-        return None
-    expert = [i for i in recorded if i < expert_episodes]
-    picked = (
-        [expert[round(k * (len(expert) - 1) / max(1, keep - 1))] for k in range(keep)]
-        if keep > 1
-        else expert[:1]
-    )
-    return sorted(set(picked)) + [i for i in recorded if i >= expert_episodes]

@@ -11,10 +11,7 @@ from pathlib import Path
 
 from lerobot.datasets import LeRobotDatasetMetadata
 
-from dataset_tools.agc_layout import existing_ids
-
 from ..commands import (
-    GAME,
     REPO_ID,
     checkpoint_of,
     gather,
@@ -27,7 +24,7 @@ from ..console import Stage, bar_progress, train_progress
 from ..recipes import fast_training_args, merge_policy_args, steps_for
 from ..run_folder import Job
 from ..validation import heldout_episodes
-from .record_stages import convert_stage, dagger_stage, record_stage, round_trajectories
+from .record_stages import convert_stage, dagger_stage, record_stage
 from .select_stage import select_stage
 
 # An AGC release has no separately recorded held-out episode: lerobot-train holds out this share.
@@ -158,10 +155,8 @@ def behaviour_cloning_stage(job: Job) -> tuple[Path, dict | None, float]:
 def dagger_round_stage(job: Job, r: int, ckpt: Path) -> Path:
     """DAgger round r: the latest policy plays, the expert labels, the data grow, training continues."""
     played = dagger_stage(job, r, ckpt)
-    ids = round_trajectories(
-        existing_ids(job.demos, GAME), job.recipe.episodes, job.recipe.dagger_expert_episodes
-    )
-    size = convert_stage(job, job.demos, job.dataset(r), f"round{r}", ids)
+    # DAgger's aggregation: the round trains on every episode recorded so far, expert and policy alike.
+    size = convert_stage(job, job.demos, job.dataset(r), f"round{r}")
     job.set_round(
         {
             "round": r,
@@ -191,9 +186,6 @@ def heldout_stage(job: Job, ckpt: Path, split: float) -> dict:
     ) as stage:
         run(cmd, log)
         heldout = json.loads(result.read_text())
-        stage.done(
-            f"{heldout['frames']} frames, mean of heads {heldout['mean']:.3f}, "
-            f"selected ({heldout['inference_head']}) {heldout['selected']:.3f}"
-        )
+        stage.done(f"{heldout['frames']} frames, mean of heads {heldout['mean']:.3f}")
     job.timed("heldout", t0)
     return job.complete("heldout", heldout)
