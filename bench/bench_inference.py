@@ -25,25 +25,15 @@ from lerobot.envs.utils import preprocess_observation
 
 from lerobot_swinplus import SwinPlusPolicy, make_swinplus_pre_post_processors
 
-BACKBONES = (
-    "swinplus",
-    "swinplus+compile",
-    "swinplus+compile+int8",
-    "swinplus+h2",
-    "swinplus+compile+h2",
-    "swin",
-    "vit",
-    "dt",
-)
+BACKBONES = ("swinplus", "swinplus+compile", "swin", "vit", "dt")
 
 
 def parts(backbone: str):
     """The stages of one call, to time them apart: env obs -> tensors, preprocessor, policy, post.
-    `+compile` adds `compile_inference` (compiled during the warm-up calls), `+int8` `int8_heads`,
-    `+h2` `inference_head=2` (stage 1's last head: stage 2 and its heads are not run)."""
+    The policy reads the mean of its six heads; `+compile` adds `compile_inference` (compiled during
+    the warm-up calls)."""
     name, *options = backbone.split("+")
-    head = "2" if "h2" in options else "mean"
-    policy = make_policy(name, int8_heads="int8" in options, inference_head=head).eval()
+    policy = make_policy(name).eval()
     policy.config.compile_inference = "compile" in options
     pre, post = synthetic_processors(policy)
     return preprocess_observation, pre, policy.select_action, post

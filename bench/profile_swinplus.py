@@ -34,7 +34,7 @@ def main() -> None:
     with profile(activities=[ProfilerActivity.CPU]) as prof:
         for _ in range(args.steps):
             step()
-    print(f"## training, batch {args.batch}, {torch.get_num_threads()} threads, {args.steps} steps\n")
+    print(f"training, batch {args.batch}, {torch.get_num_threads()} threads, {args.steps} steps:\n")
     print(prof.key_averages().table(sort_by="self_cpu_time_total", row_limit=args.rows))
 
     torch.set_num_threads(1)
@@ -45,7 +45,7 @@ def main() -> None:
     with profile(activities=[ProfilerActivity.CPU]) as prof:
         for _ in range(200):
             call(obs)
-    print("\n## select_action + preprocessor, batch 1, 1 thread, 200 calls\n")
+    print("\nselect_action + preprocessor, batch 1, 1 thread, 200 calls:\n")
     print(prof.key_averages().table(sort_by="self_cpu_time_total", row_limit=args.rows))
 
 

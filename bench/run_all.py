@@ -5,6 +5,8 @@
 Each benchmark's printed figures replace the block between `<!-- bench:NAME -->` and
 `<!-- /bench:NAME -->` in docs/performance.md, headed by the exact command, the date, the machine
 and the library versions. The text around the blocks (what the figures mean) is written by hand.
+A block carries no heading of its own (a bench titles its tables with plain lines), so it sits inside
+the hand-written section that reads it.
 Run on an otherwise idle machine: the scripts time things side by side, but absolute figures
 still move with other load.
 """
@@ -23,6 +25,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 DOC = ROOT / "docs" / "performance.md"
 BENCHES = {
+    "compile_step": ["bench/bench_compile_step.py", "--batch", "16", "--variants", "e", "c", "eb", "cb"],
     "train": ["bench/bench_train.py"],
     "inference": ["bench/bench_inference.py"],
     "compile_inference": ["bench/probe_compile_inference.py"],
@@ -35,7 +38,6 @@ BENCHES = {
     ],
     "profile": ["bench/profile_swinplus.py"],
     "step_options": ["bench/bench_step_options.py"],
-    "input_size": ["bench/bench_input_size.py"],
     "train_paths": [
         "bench/bench_train_paths.py",
         "--dataset.root",
@@ -60,7 +62,10 @@ BENCHES = {
         "100",
     ],
     "attention": ["bench/probe_attention.py"],
+    "convert": ["bench/bench_convert.py", "--frames", "6000", "--episodes", "2"],
 }
+# Benches whose output is not Markdown (profiler tables, aligned columns): kept as printed, fenced.
+FENCED = ("profile", "convert")
 
 
 def versions() -> str:
@@ -107,7 +112,7 @@ def main() -> None:
         out = proc.stdout
         print(out, flush=True)
         stamp = datetime.datetime.now().strftime("%Y-%m-%d %H:%M")
-        figures = f"```\n{out.strip()}\n```" if name == "profile" else out.strip()
+        figures = f"```\n{out.strip()}\n```" if name in FENCED else out.strip()
         body = f"Command: `{shown}` ({stamp}). Machine: {versions()}.\n\n{figures}"
         DOC.write_text(replace_block(DOC.read_text(), name, body))
 

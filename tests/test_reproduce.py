@@ -420,7 +420,7 @@ def test_the_shift_off_row_is_optional_and_decided_when_it_ran(tmp_path: Path) -
 
 
 def test_read_cells_takes_the_row_of_a_run_in_seed_order(tmp_path: Path) -> None:
-    """`RUN[:ROW]`, as scripts/compare_cells.py and scripts/play_heads.py read it: row `swinplus`
+    """`RUN[:ROW]`, as swinplus-compare reads it (tests/test_compare.py): row `swinplus`
     unless named, every seed folder's cell, and an exit that names the tool when the row has none."""
     for row, seed in [("swinplus", 2), ("swinplus", 1), ("vit", 1)]:
         (tmp_path / row / f"seed{seed}").mkdir(parents=True)
@@ -430,36 +430,3 @@ def test_read_cells_takes_the_row_of_a_run_in_seed_order(tmp_path: Path) -> None
     assert [c["backbone"] for c in table4_cells.read_cells(f"{tmp_path}:vit", "tool")[2]] == ["vit"]
     with pytest.raises(SystemExit, match="tool: .*holds no swin/seed"):
         table4_cells.read_cells(f"{tmp_path}:swin", "tool")
-
-
-def test_compare_cells_pairs_seeds_and_sums_the_life_ends_of_the_paired_cells() -> None:
-    """scripts/compare_cells.py: the paired difference over the shared training seeds, and what ended
-    the lives summed over those cells only; no life-end table when a side's cell predates the field."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location(
-        "compare_cells", Path(__file__).parents[1] / "scripts" / "compare_cells.py"
-    )
-    compare = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(compare)
-
-    def ends(stalled: int, dithering: int, scoring: int) -> dict:
-        lives = {"stalled": stalled, "dithering": dithering, "caught while scoring": scoring}
-        return {"lives_lost": sum(lives.values()), "causes": {k: {"lives": v} for k, v in lives.items()}}
-
-    recipe = [
-        {**cell("recipe", 1, 0.7, [300.0, 500.0]), "life_ends": ends(1, 1, 4)},
-        {**cell("recipe", 2, 0.7, [400.0, 600.0]), "life_ends": ends(0, 2, 4)},
-        {**cell("recipe", 3, 0.7, [900.0, 900.0]), "life_ends": ends(6, 0, 0)},  # no control: unpaired
-    ]
-    control = [
-        {**cell("control", 1, 0.6, [100.0, 300.0]), "life_ends": ends(4, 0, 2)},
-        {**cell("control", 2, 0.6, [300.0, 500.0]), "life_ends": ends(2, 2, 2)},
-    ]
-    lines = compare.report(recipe + control)
-    assert "**+150.0 ± 50.0**" in "\n".join(lines)  # seed 1: +200, seed 2: +100
-    assert "| stalled | 1 (8%) | 6 (50%) |" in lines
-    assert "| dithering | 3 (25%) | 2 (17%) |" in lines
-    assert "| caught while scoring | 8 (67%) | 4 (33%) |" in lines
-    del control[0]["life_ends"]
-    assert not any(line.startswith("| stalled") for line in compare.report(recipe + control))
