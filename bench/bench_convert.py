@@ -101,12 +101,22 @@ def main() -> None:
     ):
         out = work / f"cli_{workers}"
         t = time.perf_counter()
-        s = convert(root, "mspacman", out, workers=workers, progress=False)
+        # stride 1: every row, as the plain loop writes (the bench measures writing, not spacing).
+        s = convert(root, "mspacman", out, stride=1, workers=workers, progress=False)
         results[label] = (s["frames"]["kept"], time.perf_counter() - t)
 
     # The console script end to end, as a user runs it: interpreter start and imports included.
     out = work / "cli_process"
-    cmd = [sys.executable, "-m", "dataset_tools.agc_to_lerobot", str(root), "--game", "mspacman"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "dataset_tools.agc_to_lerobot",
+        str(root),
+        "--game",
+        "mspacman",
+        "--stride",
+        "1",
+    ]
     t = time.perf_counter()
     proc = subprocess.run([*cmd, "--output", str(out)], capture_output=True, text=True, check=True, cwd=REPO)
     results["agc-to-lerobot process (incl. start-up)"] = (

@@ -1,12 +1,18 @@
 """Plan one episode from a repaired trajectory: which rows become frames, with what labels.
 
 Conventions (docs/dataset.md):
-- With `stride` k, rows 0, k, 2k, ... are candidates; a candidate whose action is outside the
-  kept set is dropped (`ActionSet`). The action of a kept row is its own row's action.
+- With `stride` k, rows 0, k, 2k, ... are candidates; a candidate whose press the kept set cannot
+  express is dropped (`ActionSet`). The action of a kept row is its own row's press, labelled.
 - Screen j was captured before action j, and the reward and terminal of row j+1 are its
-  consequence. A kept row j therefore gets `next.reward` = the sum of the rewards of rows
-  j+1 .. j+k (what happens until the next decision) and `next.done` = any terminal among them;
-  the last row, which has no successor, keeps its own terminal.
+  consequence. A kept row j stands for everything until the next kept row j': its `next.reward` is
+  the sum of the rewards of rows j+1 .. j' and its `next.done` is any terminal among them. Rows
+  skipped by the stride and dropped rows thus hand their reward and terminal to the kept row before
+  them; the last kept row takes everything to the end of the trajectory, and the first kept row
+  also takes the rows before it (no game scores there in practice), so an episode's rewards sum to
+  its score.
+- The last frame of every episode has `next.done` True: an episode ends there, at a game over (the
+  release's terminal, handed to it from a dropped last row if need be) or where the player quit or
+  the file was cut (a truncation, which LeRobot's single `next.done` cannot tell apart).
 """
 
 from __future__ import annotations
@@ -30,8 +36,9 @@ class EpisodePlan:
         reward: float32 `next.reward`; done: bool `next.done`.
         n_rows: rows of the (repaired) trajectory.
         dropped_stride: rows skipped by the stride.
-        dropped_actions: `(18,)` int64, per ALE id, stride candidates dropped for their action.
-        folded: kept frames whose FIRE variant was mapped to its direction.
+        presses: `(18,)` int64, per ALE id, the stride candidates with that press.
+        dropped_actions: `(18,)` int64, per ALE id, stride candidates dropped for their press.
+        mapped: kept frames whose press was labelled with another class (`ActionSet.mapped`).
         score: the episode's score, the sum of its (repaired) rewards.
     """
 
@@ -43,8 +50,9 @@ class EpisodePlan:
     done: np.ndarray
     n_rows: int
     dropped_stride: int
+    presses: np.ndarray
     dropped_actions: np.ndarray
-    folded: int
+    mapped: int
     score: int
 
     def __len__(self) -> int:
@@ -61,16 +69,18 @@ def plan_episode(traj: Trajectory, actions: ActionSet, stride: int = 1) -> Episo
     keep = cls != DROPPED
     rows = cand[keep]
 
-    # Window sums over rows j+1 .. min(j+stride, n-1) by prefix sums; the last row (empty window)
-    # starts its window at itself so that it keeps its own terminal, with no reward.
+    # Kept row i owns rows rows[i]+1 .. rows[i+1] (the last one: to n-1; the first one also rows 0 ..
+    # rows[0]), summed by prefix sums.
+    lo = rows + 1
+    lo[:1] = 0
+    hi = np.concatenate([rows[1:], [n - 1]])[: len(rows)] + 1
     csum_r = np.concatenate([[0], np.cumsum(traj.reward)])
     csum_t = np.concatenate([[0], np.cumsum(traj.terminal.astype(np.int64))])
-    hi = np.minimum(rows + stride, n - 1) + 1
-    lo_r = rows + 1
-    lo_t = np.minimum(rows + 1, n - 1)
-    reward = (csum_r[hi] - csum_r[np.minimum(lo_r, hi)]).astype(np.float32)
-    done = (csum_t[hi] - csum_t[lo_t]) > 0
+    reward = (csum_r[hi] - csum_r[lo]).astype(np.float32)
+    done = (csum_t[hi] - csum_t[lo]) > 0
+    done[-1:] = True  # the episode ends here
 
+    n_ids = len(actions.table)
     return EpisodePlan(
         traj_id=traj.traj_id,
         rows=rows,
@@ -80,7 +90,8 @@ def plan_episode(traj: Trajectory, actions: ActionSet, stride: int = 1) -> Episo
         done=done,
         n_rows=n,
         dropped_stride=n - len(cand),
-        dropped_actions=np.bincount(traj.action[cand[~keep]], minlength=len(actions.table)),
-        folded=int(actions.folded[traj.action[rows]].sum()),
+        presses=np.bincount(traj.action[cand], minlength=n_ids),
+        dropped_actions=np.bincount(traj.action[cand[~keep]], minlength=n_ids),
+        mapped=int(actions.mapped[traj.action[rows]].sum()),
         score=int(traj.reward.sum()),
     )

@@ -1,7 +1,9 @@
 """The conversion summary: what was read, kept, dropped (per reason), repaired, and the score statistics.
 
 Its invariant (tested): `frames.kept + sum(frames.dropped.values()) == frames.read`, and
-`trajectories.converted + sum(trajectories.skipped.values()) == trajectories.read`.
+`trajectories.converted + sum(trajectories.skipped.values()) == trajectories.read`. `presses` gives,
+for each of the 18 ALE presses, its label in this conversion (`kept` as itself, `mapped` to another
+class, or `dropped`, `agc_actions`) and how many stride candidates had it.
 """
 
 from __future__ import annotations
@@ -47,8 +49,9 @@ class SummaryBuilder:
     dropped_actions: np.ndarray = field(
         default_factory=lambda: np.zeros(len(ALE_ACTION_NAMES), dtype=np.int64)
     )
+    presses: np.ndarray = field(default_factory=lambda: np.zeros(len(ALE_ACTION_NAMES), dtype=np.int64))
     kept_actions: np.ndarray | None = None
-    fire_folded: int = 0
+    mapped: int = 0
     screens_resized: int = 0
     screens_reencoded: int = 0
     converted: list[EpisodePlan] = field(default_factory=list)
@@ -81,7 +84,7 @@ class SummaryBuilder:
     def add_converted(self, plan: EpisodePlan) -> None:
         self.converted.append(plan)
         self._count_drops(plan)
-        self.fire_folded += plan.folded
+        self.mapped += plan.mapped
         hist = np.bincount(plan.action, minlength=len(self.actions))
         self.kept_actions = hist if self.kept_actions is None else self.kept_actions + hist
 
@@ -89,6 +92,7 @@ class SummaryBuilder:
         self.dropped["stride"] += plan.dropped_stride
         self.dropped["action_outside_set"] += int(plan.dropped_actions.sum())
         self.dropped_actions += plan.dropped_actions
+        self.presses += plan.presses
 
     def to_dict(self, **context: object) -> dict:
         """The summary as JSON-ready data; `context` (game, paths, settings, timing) goes first."""
@@ -108,8 +112,12 @@ class SummaryBuilder:
             },
             "frames": {"read": self.frames_read, "kept": kept, "dropped": dict(self.dropped)},
             "action_histogram": {n: int(c) for n, c in zip(self.actions.names, kept_hist, strict=True)},
-            "fire_folded": self.fire_folded,
+            "mapped": self.mapped,
             "dropped_actions": {ALE_ACTION_NAMES[i]: int(c) for i, c in enumerate(self.dropped_actions) if c},
+            "presses": {
+                name: {"rule": self.actions.rules[i], "label": self.actions.label(i), "frames": int(n)}
+                for i, (name, n) in enumerate(zip(ALE_ACTION_NAMES, self.presses, strict=True))
+            },
             "repairs": {
                 **{k: dict(v) for k, v in self.repairs.items()},
                 "screens_resized": self.screens_resized,

@@ -1,12 +1,13 @@
 """agc-to-lerobot: convert Atari Grand Challenge trajectories into a LeRobot dataset.
 
     agc-to-lerobot AGC_ROOT --game mspacman --output OUT_DIR [--repo-id local/agc_mspacman]
-        [--actions UP,RIGHT,LEFT,DOWN] [--stride 1] [--fps F] [--trajectories 3,7 | --max-trajectories N]
+        [--actions UP,RIGHT,LEFT,DOWN] [--stride K] [--fps F] [--trajectories 3,7 | --max-trajectories N]
         [--min-score S] [--workers N] [--storage image|video] [--recompress LEVEL] [--strict]
         [--overwrite]
 
 One trajectory becomes one episode; format, action-set rule, dialects, quirks and the summary are
-documented in docs/dataset.md. `convert()` is the same thing as a function.
+documented in docs/dataset.md. `convert()` is the same thing as a function. Defaults: the game's own
+action set (`agc_games`) and one dataset frame per env decision (`agc_spacing`).
 """
 
 from __future__ import annotations
@@ -23,9 +24,11 @@ from pathlib import Path
 from dataset_tools.agc_actions import ActionSet
 from dataset_tools.agc_episode import EpisodePlan, plan_episode
 from dataset_tools.agc_errors import AgcError, AgcInputError
-from dataset_tools.agc_layout import AGC_FPS, PAPER_ACTIONS, screens_dir, trajectory_path
+from dataset_tools.agc_games import check_game, game_action_set
+from dataset_tools.agc_layout import screens_dir, trajectory_path
 from dataset_tools.agc_parser import count_screens, read_trajectory, repair_trajectory
 from dataset_tools.agc_screens import quiet_opencv
+from dataset_tools.agc_spacing import resolve_spacing
 from dataset_tools.agc_summary import SUMMARY_FILE, SummaryBuilder
 from dataset_tools.atomic_dir import atomic_dir, check_destination
 from dataset_tools.cli_signals import signals_raise_keyboard_interrupt
@@ -33,21 +36,6 @@ from dataset_tools.cli_signals import signals_raise_keyboard_interrupt
 logger = logging.getLogger("agc-to-lerobot")
 
 STORAGES = ("image", "video")
-
-
-def resolve_fps(stride: int, fps: int | None) -> int:
-    """`fps` if given, else 60 / stride, which must then be an integer (lerobot stores an int)."""
-    if stride < 1:
-        raise AgcInputError(f"--stride must be >= 1, got {stride}")
-    if fps is not None:
-        if fps < 1:
-            raise AgcInputError(f"--fps must be >= 1, got {fps}")
-        return fps
-    if AGC_FPS % stride:
-        raise AgcInputError(
-            f"60 fps / stride {stride} is not a whole number of frames per second: pass --fps"
-        )
-    return AGC_FPS // stride
 
 
 def available_trajectories(agc_root: Path, game: str) -> list[int]:
@@ -112,8 +100,8 @@ def convert(
     output: Path | str,
     *,
     repo_id: str | None = None,
-    actions: Sequence[str] = PAPER_ACTIONS,
-    stride: int = 1,
+    actions: Sequence[str] | None = None,
+    stride: int | None = None,
     trajectories: Sequence[int] | None = None,
     max_trajectories: int | None = None,
     min_score: float | None = None,
@@ -129,8 +117,10 @@ def convert(
 
     Args:
         repo_id: the dataset's repo id (default `local/agc_<game>`).
-        actions: kept ALE action names, in class-index order.
-        stride: keep every stride-th frame; fps: dataset fps (default 60 / stride).
+        actions: kept ALE action names, in class-index order (default: the game's, `agc_games`).
+        stride: keep every stride-th row (default: one frame per env decision, `agc_spacing`: 4 for a
+            release, 1 for the recorder's data); fps: dataset fps (default: source rows per second
+            / stride).
         trajectories: convert these ids (in this order); max_trajectories: the first N kept ones.
         min_score: skip trajectories whose score (sum of repaired rewards) is below this.
         workers: screen decode processes (default: all cores; 0: decode in this process).
@@ -149,8 +139,10 @@ def convert(
     t0 = time.perf_counter()
     agc_root, output = Path(agc_root), Path(output)
     repo_id = repo_id or f"local/agc_{game}"
-    action_set = ActionSet(actions)
-    fps = resolve_fps(stride, fps)
+    check_game(game)
+    action_set = game_action_set(game, actions)
+    spacing = resolve_spacing(agc_root, game, stride, fps)
+    stride, fps = spacing.stride, spacing.fps
     if storage not in STORAGES:
         raise AgcInputError(f"--storage must be one of {', '.join(STORAGES)}, got {storage!r}")
     if trajectories is not None and max_trajectories is not None:
@@ -169,6 +161,8 @@ def convert(
         raise AgcInputError(f"--workers must be >= 0, got {workers}")
     check_destination(output, overwrite)
     _check_paths(agc_root, output)
+    if spacing.warning:
+        logger.warning("%s", spacing.warning)
 
     available = available_trajectories(agc_root, game)
     if trajectories is not None:
@@ -180,6 +174,8 @@ def convert(
     else:
         ids = available
     summary = SummaryBuilder(actions=action_set, found=len(available))
+    if spacing.warning:
+        summary.warnings.append(spacing.warning)
     plans = _plan_all(agc_root, game, ids, action_set, stride, max_trajectories, min_score, strict, summary)
     if not plans:
         raise AgcInputError(
@@ -218,6 +214,7 @@ def convert(
             output=str(output.absolute()),
             repo_id=repo_id,
             storage=storage,
+            source=spacing.source,
             stride=stride,
             fps=fps,
             min_score=min_score,
@@ -251,18 +248,34 @@ def build_parser() -> argparse.ArgumentParser:
         "one episode per trajectory. See docs/dataset.md.",
     )
     p.add_argument("agc_root", type=Path, help="folder holding trajectories/ and screens/")
-    p.add_argument("--game", required=True, help="AGC game folder name, e.g. mspacman (also the task string)")
+    p.add_argument(
+        "--game",
+        required=True,
+        help="AGC game folder name: mspacman, spaceinvaders, qbert, revenge or pinball (also the task string)",
+    )
     p.add_argument("--output", required=True, type=Path, help="dataset folder to create")
     p.add_argument("--repo-id", default=None, help="dataset repo id (default local/agc_<game>)")
     p.add_argument(
         "--actions",
         type=_name_list,
-        default=list(PAPER_ACTIONS),
-        help="kept ALE action names in class order (default UP,RIGHT,LEFT,DOWN); FIRE variants fold "
-        "onto their direction, frames with other actions are dropped",
+        default=None,
+        help="kept ALE action names in class order (default: the game's minimal action set in ALE, "
+        "Ms. Pac-Man the paper's UP,RIGHT,LEFT,DOWN); a press is labelled with its effect in the game, "
+        "frames whose press the set cannot express are dropped",
     )
-    p.add_argument("--stride", type=int, default=1, help="keep every k-th frame (AGC is 60 fps)")
-    p.add_argument("--fps", type=int, default=None, help="dataset fps (default 60 / stride)")
+    p.add_argument(
+        "--stride",
+        type=int,
+        default=None,
+        help="keep every k-th row (default: one frame per env decision, 4 for a 60 fps release, 1 for "
+        "agc-record's data)",
+    )
+    p.add_argument(
+        "--fps",
+        type=int,
+        default=None,
+        help="dataset fps (default: 60, or 15 for agc-record's data, / stride)",
+    )
     sel = p.add_mutually_exclusive_group()
     sel.add_argument("--trajectories", type=_int_list, default=None, help="only these ids, e.g. 3,7")
     sel.add_argument("--max-trajectories", type=int, default=None, help="the first N converted trajectories")

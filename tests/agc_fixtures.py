@@ -1,14 +1,16 @@
-"""Build Atari Grand Challenge (AGC) roots from real ALE Ms. Pac-Man frames, for tests.
+"""Build Atari Grand Challenge (AGC) roots from real ALE frames of an AGC game, for tests.
 
 `make_agc_root(tmp_path, n_traj=2, n_frames=30, dialect="v2", **quirks)` writes the exact release
 layout (`trajectories/<game>/<N>.txt`, `screens/<game>/<N>/<k>.png`) and returns the root.
 `source_of(root)` gives back what was written (rows and the 210x160 ALE frames), so a test can
 compare a converted dataset with the source without re-reading it through the code under test.
 
-Frames come from one deterministic ALE run (`full_action_space=True`, so the env's action index
-is the ALE action id that AGC stores), generated once per test session and sliced per
+Frames come from one deterministic ALE run of the game (`full_action_space=True`, so the env's
+action index is the ALE action id that AGC stores), generated once per test session and sliced per
 trajectory: every trajectory of a root gets different frames, so a mix-up between episodes or
-frames cannot pass a bit-exact comparison by accident.
+frames cannot pass a bit-exact comparison by accident. Ms. Pac-Man's "player" presses mostly the
+paper's four directions; in the other games it presses all 18 ids, each held for 4-6 frames (any 4
+consecutive rows hold a stride-4 row, so the stride keeps nearly every press), in shuffled rounds.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from dataset_tools.agc_layout import (
+    AGC_GAMES,
     AGC_HEADER,
     AgcRow,
     format_rows,
@@ -29,13 +32,17 @@ from dataset_tools.agc_layout import (
     write_trajectory,
 )
 
-# Ms. Pac-Man's opening tune lasts ~4 s during which the maze does not move: skip it so that
-# consecutive fixture frames differ.
-_INTRO_FRAMES = 260
+# NOOP frames skipped at the start. Ms. Pac-Man's opening tune lasts ~4 s during which the maze does
+# not move, Space Invaders shows two screens for ~2 s: skip them so that consecutive fixture frames
+# differ. Q*bert's 100 make its fixture player score within its first 130 frames.
+_INTRO_FRAMES = {"mspacman": 260, "spaceinvaders": 130, "qbert": 100}
 # ALE ids the fixture "player" presses, with weights: mostly the paper's four directions, plus
 # FIRE variants (folded onto their direction), NOOP and diagonals (outside the default set).
 _ACTION_IDS = np.array([2, 3, 4, 5, 10, 11, 12, 13, 0, 6, 7, 8, 9, 1])
 _ACTION_WEIGHTS = np.array([6, 6, 6, 6, 1, 1, 1, 1, 2, 1, 1, 1, 1, 1], dtype=np.float64)
+# The other games: every one of the 18 ids, held for 4-6 frames.
+_ALL_IDS = np.arange(18)
+_HOLDS = (4, 7)
 
 # The score a quirky row gets, as seen in the real release.
 ABSURD_SCORE = 1_650_000
@@ -53,8 +60,19 @@ class SourceTrajectory:
 _BUILT: dict[str, dict[int, SourceTrajectory]] = {}
 
 
-@functools.lru_cache(maxsize=4)
-def _frame_pool(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _presses(rng: np.random.Generator, game: str):
+    """The fixture player's `(ale id, frames held)`, forever."""
+    probs = _ACTION_WEIGHTS / _ACTION_WEIGHTS.sum()
+    while True:
+        if game == "mspacman":  # humans hold a direction for a while
+            yield int(rng.choice(_ACTION_IDS, p=probs)), int(rng.integers(1, 6))
+        else:
+            for action in rng.permutation(_ALL_IDS):
+                yield int(action), int(rng.integers(*_HOLDS))
+
+
+@functools.lru_cache(maxsize=8)
+def _frame_pool(n: int, seed: int = 0, game: str = "mspacman") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """`n` consecutive frames of one ALE run: `(frames (n,210,160,3) uint8, actions (n,), rewards (n,))`.
 
     `actions[k]` is the ALE id applied after frame k was observed, `rewards[k]` the reward that
@@ -65,20 +83,20 @@ def _frame_pool(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarr
 
     gymnasium.register_envs(ale_py)
     env = gymnasium.make(
-        "ALE/MsPacman-v5", frameskip=1, repeat_action_probability=0.0, full_action_space=True
+        f"ALE/{AGC_GAMES[game]}-v5", frameskip=1, repeat_action_probability=0.0, full_action_space=True
     )
     rng = np.random.default_rng(seed)
     obs, _ = env.reset(seed=seed)
-    for _ in range(_INTRO_FRAMES):
+    for _ in range(_INTRO_FRAMES.get(game, 0)):
         obs, *_ = env.step(0)
     frames = np.empty((n, 210, 160, 3), dtype=np.uint8)
     actions = np.empty(n, dtype=np.int64)
     rewards = np.empty(n, dtype=np.int64)
-    probs = _ACTION_WEIGHTS / _ACTION_WEIGHTS.sum()
+    presses = _presses(rng, game)
     action, hold = 0, 0
     for k in range(n):
-        if hold == 0:  # humans hold a direction for a while
-            action, hold = int(rng.choice(_ACTION_IDS, p=probs)), int(rng.integers(1, 6))
+        if hold == 0:
+            action, hold = next(presses)
         hold -= 1
         frames[k] = obs
         actions[k] = action
@@ -90,10 +108,10 @@ def _frame_pool(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarr
     return frames, actions, rewards
 
 
-def frame_pool(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """At least `n` pool frames (rounded up so that a session builds the pool once or twice)."""
+def frame_pool(n: int, game: str = "mspacman") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """At least `n` pool frames of `game` (rounded up so that a session builds a pool once or twice)."""
     size = max(512, -(-n // 512) * 512)
-    return _frame_pool(size)
+    return _frame_pool(size, 0, game)
 
 
 def format_rows_spaced(traj_id: int, rows: list[AgcRow], dialect: str = "v1") -> str:
@@ -148,7 +166,7 @@ def make_agc_root(
     root = Path(tmp_path) / "agc"
     ids = list(ids) if ids is not None else list(range(1, n_traj + 1))
     assert len(ids) == n_traj
-    frames, actions, rewards = frame_pool(n_traj * (n_frames + rows_without_screen + 1))
+    frames, actions, rewards = frame_pool(n_traj * (n_frames + rows_without_screen + 1), game)
     built: dict[int, SourceTrajectory] = {}
     for t, traj_id in enumerate(ids):
         n_rows = n_frames + (rows_without_screen if t == 0 else 0)

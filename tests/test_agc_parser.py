@@ -248,7 +248,8 @@ def test_action_set_rule():
     ]
     for name in ("NOOP", "FIRE", "UPLEFT", "DOWNRIGHTFIRE"):
         assert paper.table[ids[name]] == DROPPED, name
-    assert paper.folded[ids["UPFIRE"]] and not paper.folded[ids["UP"]]
+    assert paper.mapped[ids["UPFIRE"]] and not paper.mapped[ids["UP"]]
+    assert paper.rules[ids["UP"]] == "kept" and paper.rules[ids["NOOP"]] == "dropped"
     with_noop = ActionSet(["noop", "up", "upfire"])
     assert with_noop.table[ids["FIRE"]] == 0, "FIRE folds onto NOOP when NOOP is kept"
     assert with_noop.table[ids["UPFIRE"]] == 2, "a FIRE variant in the set keeps its own class"
@@ -261,15 +262,17 @@ def test_action_set_rule():
 
 
 def _oracle(rows: list[AgcRow], stride: int, table: np.ndarray):
-    """Row-by-row reference for `plan_episode` (docs/dataset.md, next.reward / next.done)."""
-    out = []
+    """Row-by-row reference for `plan_episode` (docs/dataset.md, next.reward / next.done): row k's
+    reward and terminal belong to the last kept row before k (to the first kept row for the rows up
+    to it), and the last kept row ends the episode."""
     n = len(rows)
-    for j in range(0, n, stride):
-        if table[rows[j].action] == DROPPED:
-            continue
-        window = rows[j + 1 : j + stride + 1] if j < n - 1 else [rows[j]]
-        reward = sum(r.reward for r in window) if j < n - 1 else 0
-        out.append((j, int(table[rows[j].action]), float(reward), any(r.terminal for r in window)))
+    kept = [j for j in range(0, n, stride) if table[rows[j].action] != DROPPED]
+    owner = [max((j for j in kept if j < k), default=kept[0]) if kept else None for k in range(n)]
+    out = []
+    for i, j in enumerate(kept):
+        owned = [rows[k] for k in range(n) if owner[k] == j]
+        done = i == len(kept) - 1 or any(r.terminal for r in owned)
+        out.append((j, int(table[rows[j].action]), float(sum(r.reward for r in owned)), done))
     return out
 
 
@@ -292,3 +295,7 @@ def test_plan_episode_matches_row_by_row_reference(fields, stride):
     assert plan.agc_action.tolist() == [rows[j].action for j in plan.rows]
     assert plan.dropped_stride + len(plan) + plan.dropped_actions.sum() == len(rows)
     assert plan.score == sum(r.reward for r in rows)
+    assert plan.presses.sum() == len(range(0, len(rows), stride))
+    if len(plan):
+        assert plan.reward.sum() == plan.score, "the episode's rewards sum to its score"
+        assert plan.done[-1], "the last frame ends the episode"

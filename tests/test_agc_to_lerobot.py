@@ -12,32 +12,33 @@ from agc_fixtures import ABSURD_SCORE, SourceTrajectory, make_agc_root, source_o
 
 from dataset_tools import agc_to_lerobot
 from dataset_tools.agc_actions import DROPPED, ActionSet
+from dataset_tools.agc_games import game_action_set
 from dataset_tools.agc_layout import ALE_ACTION_NAMES, PAPER_ACTIONS, screens_dir, trajectory_path
 from dataset_tools.agc_to_lerobot import convert, main
 
 GAME = "mspacman"
+STRIDE = 4  # a release's default: one dataset frame per env decision
 
 
-def _expected(src: SourceTrajectory, actions: ActionSet, stride: int = 1) -> list[dict]:
-    """What each dataset frame must hold, from the rows the fixture wrote (docs/dataset.md rules)."""
+def _expected(src: SourceTrajectory, actions: ActionSet, stride: int = STRIDE) -> list[dict]:
+    """What each dataset frame must hold, from the rows the fixture wrote (docs/dataset.md rules):
+    a kept row's reward and terminal are those of the rows after it up to the next kept row (the
+    first kept row also takes the rows before it), and the last frame ends the episode."""
     rows = src.rows[: len(src.frames)]  # rows without a screen are truncated
     reward = [0 if (r.reward < 0 or r.score >= 1_000_000) else r.reward for r in rows]
-    n = len(rows)
+    kept = [j for j in range(0, len(rows), stride) if actions.table[rows[j].action] != DROPPED]
     out = []
-    for j in range(0, n, stride):
-        cls = int(actions.table[rows[j].action])
-        if cls == DROPPED:
-            continue
-        last = j == n - 1
-        window = range(j + 1, min(j + stride, n - 1) + 1)
+    for i, j in enumerate(kept):
+        lo = 0 if i == 0 else j + 1
+        hi = kept[i + 1] if i + 1 < len(kept) else len(rows) - 1
         out.append(
             {
                 "image": src.frames[j],
-                "action": cls,
+                "action": int(actions.table[rows[j].action]),
                 "agc_action": rows[j].action,
                 "agc_frame": j,
-                "reward": 0.0 if last else float(sum(reward[i] for i in window)),
-                "done": rows[j].terminal if last else any(rows[i].terminal for i in window),
+                "reward": float(sum(reward[lo : hi + 1])),
+                "done": i == len(kept) - 1 or any(r.terminal for r in rows[lo : hi + 1]),
             }
         )
     return out
@@ -56,8 +57,8 @@ def _load(out: Path, repo_id: str = f"local/agc_{GAME}", **kw):
     return LeRobotDataset(repo_id, root=out, **kw)
 
 
-def _assert_round_trip(ds, root: Path, actions=PAPER_ACTIONS, stride: int = 1, ids=None, exact=True):
-    acts = ActionSet(actions)
+def _assert_round_trip(ds, root: Path, actions=PAPER_ACTIONS, stride: int = STRIDE, ids=None, exact=True):
+    acts = game_action_set(GAME, actions)
     src = source_of(root)
     ids = list(src) if ids is None else ids
     expected = [(e, ep) for ep, tid in enumerate(ids) for e in _expected(src[tid], acts, stride)]
@@ -99,7 +100,7 @@ def test_v2_round_trip_features_and_summary(tmp_path):
     assert _tree_digest(root) == digest, "the input is never modified"
 
     ds = _load(out)
-    assert ds.fps == 60
+    assert ds.fps == 15
     defaults = ("timestamp", "frame_index", "episode_index", "index", "task_index")
     feats = {k: {**v, "shape": tuple(v["shape"])} for k, v in ds.features.items() if k not in defaults}
     assert feats == {
@@ -119,8 +120,8 @@ def test_v2_round_trip_features_and_summary(tmp_path):
     # The summary matches the source.
     src = source_of(root)
     acts = ActionSet(PAPER_ACTIONS)
-    all_rows = [r for t in (3, 10) for r in src[t].rows]
-    dropped = [r for r in all_rows if acts.table[r.action] == DROPPED]
+    candidates = [r for t in (3, 10) for r in src[t].rows[::STRIDE]]
+    dropped = [r for r in candidates if acts.table[r.action] == DROPPED]
     assert summary["trajectories"] == {
         "found": 2,
         "read": 2,
@@ -134,18 +135,26 @@ def test_v2_round_trip_features_and_summary(tmp_path):
         "dropped": {
             "rows_without_screen": 0,
             "min_score": 0,
-            "stride": 0,
+            "stride": 80 - len(candidates),
             "action_outside_set": len(dropped),
         },
     }
     hist = {n: sum(1 for e, _ in expected if e["action"] == i) for i, n in enumerate(PAPER_ACTIONS)}
     assert summary["action_histogram"] == hist
     assert sum(summary["dropped_actions"].values()) == len(dropped)
+    # Per press: its label and how many stride candidates had it.
+    for ale_id, name in enumerate(ALE_ACTION_NAMES):
+        label = None if acts.table[ale_id] == DROPPED else PAPER_ACTIONS[acts.table[ale_id]]
+        rule = "kept" if label == name else "dropped" if label is None else "mapped"
+        n = sum(1 for r in candidates if r.action == ale_id)
+        assert summary["presses"][name] == {"rule": rule, "label": label, "frames": n}, name
+    assert summary["mapped"] == sum(1 for r in candidates if acts.mapped[r.action])
     assert summary["dialects"] == {"v1": 0, "v2": 2}
     scores = [sum(r.reward for r in src[t].rows) for t in (3, 10)]
     assert summary["scores"]["mean"] == pytest.approx(np.mean(scores))
     assert summary["scores"]["max"] == max(scores)
-    assert summary["fps"] == 60 and summary["storage"] == "image"
+    assert summary["fps"] == 15 and summary["stride"] == STRIDE and summary["storage"] == "image"
+    assert summary["source"] == "release" and summary["warnings"] == []
     on_disk = json.loads((out / "meta" / "agc_summary.json").read_text())
     assert on_disk == json.loads(json.dumps(summary))
     # Image statistics are exact over all frames.
@@ -190,17 +199,32 @@ def pq_table(out: Path):
     return pq.read_table(out / "data" / "chunk-000" / "file-000.parquet")
 
 
-def test_stride_fps_and_action_set(tmp_path):
+def _spacing_warnings(caplog) -> list[str]:
+    return [r.getMessage() for r in caplog.records if "NOT ONE FRAME PER DECISION" in r.getMessage()]
+
+
+def test_stride_fps_and_action_set(tmp_path, caplog):
     root = make_agc_root(tmp_path, n_traj=1, n_frames=41)
-    summary = convert(root, GAME, tmp_path / "s4", stride=4, workers=0)
+    summary = convert(root, GAME, tmp_path / "s4", workers=0)  # a release: stride 4 by default
     ds = _load(tmp_path / "s4")
-    assert ds.fps == 15 and summary["fps"] == 15
+    assert ds.fps == 15 and summary["fps"] == 15 and summary["stride"] == 4
     exp = _assert_round_trip(ds, root, stride=4)
     assert all(e["agc_frame"] % 4 == 0 for e, _ in exp)
     assert summary["frames"]["dropped"]["stride"] == 41 - 11
+    assert convert(root, GAME, tmp_path / "e4", stride=4, workers=0)["warnings"] == []
+    assert _spacing_warnings(caplog) == [], "one frame per decision: no warning"
 
+    # Another stride is the user's choice, with one loud warning line.
+    summary = convert(root, GAME, tmp_path / "s1", stride=1, workers=0)
+    assert _load(tmp_path / "s1").fps == 60
+    _assert_round_trip(_load(tmp_path / "s1"), root, stride=1)
+    (line,) = _spacing_warnings(caplog)
+    assert "--stride 1 on this release gives 4 dataset frames per env decision" in line and "\n" not in line
+    assert summary["warnings"] == [line]
+    caplog.clear()
     convert(root, GAME, tmp_path / "s3", stride=3, fps=15, workers=0)
     assert _load(tmp_path / "s3").fps == 15
+    assert len(_spacing_warnings(caplog)) == 1
 
     nine = ["NOOP", "UP", "RIGHT", "LEFT", "DOWN", "UPRIGHT", "UPLEFT", "DOWNRIGHT", "DOWNLEFT"]
     summary = convert(root, GAME, tmp_path / "a9", actions=nine, workers=0)
@@ -326,7 +350,11 @@ def test_bad_input_gives_one_line_error_and_no_output(tmp_path, capsys, what, wo
 @pytest.mark.parametrize(
     ("extra", "needle"),
     [
-        (["--game", "pong"], "no trajectories for game 'pong' (games here: mspacman)"),
+        (
+            ["--game", "pong"],
+            "unknown game 'pong': the AGC games are mspacman, spaceinvaders, qbert, revenge, pinball",
+        ),
+        (["--game", "qbert"], "no trajectories for game 'qbert' (games here: mspacman)"),
         (["--trajectories", "1,4"], "4.txt: trajectory 4 not found"),
         (["--actions", "UP,JUMP"], "unknown action name(s) JUMP"),
         (["--stride", "7"], "pass --fps"),
