@@ -203,6 +203,32 @@ def test_env_adopts_policy_names_from_the_command_line(tmp_path, monkeypatch) ->
     assert AtariEnvConfig(action_names=["LEFT", "UP"]).action_names == ["LEFT", "UP"]
 
 
+def test_env_plays_on_the_screens_the_policy_was_trained_on(tmp_path, monkeypatch, caplog) -> None:
+    """The checkpoint's `max_pool_frames` becomes the env's, from a local folder or a hub id; an
+    explicit --env.max_pool_frames wins, with a warning."""
+    import lerobot_swinplus.policy.saved_config as saved_config
+
+    config = {"type": "swinplus", "action_names": ["LEFT", "UP"], "max_pool_frames": 2}
+    (tmp_path / "config.json").write_text(json.dumps(config))
+    monkeypatch.setattr(sys, "argv", ["lerobot-eval", f"--policy.path={tmp_path}", "--env.type=atari"])
+    assert AtariEnvConfig().max_pool_frames == 2
+    asked = []
+
+    def hub_download(repo_id: str, filename: str, **kwargs) -> str:
+        asked.append((repo_id, filename))
+        return str(tmp_path / filename)
+
+    monkeypatch.setattr(saved_config, "hf_hub_download", hub_download)
+    monkeypatch.setattr(sys, "argv", ["lerobot-eval", "--policy.path=user/swinplus-mspacman"])
+    env = AtariEnvConfig()
+    assert (env.action_names, env.max_pool_frames) == (["LEFT", "UP"], 2)
+    assert asked == [("user/swinplus-mspacman", "config.json")]
+    monkeypatch.setattr(sys, "argv", ["lerobot-eval", f"--policy.path={tmp_path}", "--env.max_pool_frames=1"])
+    with caplog.at_level("WARNING"):
+        assert AtariEnvConfig(max_pool_frames=1).max_pool_frames == 1
+    assert "pooled over 2 frames" in caplog.text
+
+
 def test_check_action_names() -> None:
     check_action_names(PAPER_ACTIONS, list(PAPER_ACTIONS))
     with pytest.raises(ValueError, match="wrong buttons"):

@@ -6,18 +6,20 @@
 Protocol: ALE v5 defaults (frameskip 4, sticky actions 0.25, episodes up to 108,000 emulator frames
 = 27,000 decisions) unless overridden by `--env.*`; lerobot-eval seeds episode `i` with `--seed + i`.
 
-Action names: the policy outputs a class index; the env presses `action_names[index]` (looked up by
-name in the game's action set). When `--policy.path` is on the command line and its `config.json`
-stores `action_names`, the env adopts them unless `--env.action_names` was given, and refuses to start
-if that explicit list differs from the policy's.
+The checkpoint decides what the env must match. When `--policy.path` (a local folder or a hub id) is on
+the command line, the env reads its `config.json`:
+- action names: the policy outputs a class index; the env presses `action_names[index]` (looked up by
+  name in the game's action set). The env adopts the policy's names unless `--env.action_names` was
+  given, and refuses to start if that explicit list differs from the policy's;
+- screen pooling: a policy trained on screens pooled over N emulator frames (`max_pool_frames`, which
+  `agc-record --max-pool-frames` records and lerobot-train stores) plays on screens pooled the same
+  way, unless `--env.max_pool_frames` was given (an explicit flag wins, with a warning if it differs).
 """
 
 from __future__ import annotations
 
-import json
 import logging
 from dataclasses import dataclass, field
-from pathlib import Path
 
 from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
@@ -25,6 +27,7 @@ from lerobot.utils.constants import ACTION, OBS_IMAGE
 
 from dataset_tools.agc_layout import PAPER_ACTIONS, SCREEN_HEIGHT, SCREEN_WIDTH
 
+from ..policy.saved_config import read_saved_config
 from .atari_env import (
     ALE_MAX_FRAMES,
     DEFAULT_FPS,
@@ -77,6 +80,8 @@ class AtariEnvConfig(EnvConfig):
     features_map: dict[str, str] = field(default_factory=lambda: {ACTION: ACTION, "pixels": OBS_IMAGE})
 
     def __post_init__(self) -> None:
+        self.action_names = [str(n) for n in self.action_names]
+        self._follow_policy_on_cli()
         if self.obs_type != "pixels":
             raise ValueError(f"atari env supports obs_type='pixels' only, got {self.obs_type!r}")
         if self.frameskip < 1:
@@ -89,8 +94,6 @@ class AtariEnvConfig(EnvConfig):
             raise ValueError(f"snapshot_every must be >= 1, got {self.snapshot_every}")
         if self.max_episode_steps is not None and self.max_episode_steps < 1:
             raise ValueError(f"max_episode_steps must be >= 1, got {self.max_episode_steps}")
-        self.action_names = [str(n) for n in self.action_names]
-        self._follow_policy_on_cli()
 
     @property
     def time_limit(self) -> int:
@@ -123,7 +126,8 @@ class AtariEnvConfig(EnvConfig):
         return super().create_envs(n_envs=n_envs, use_async_envs=use_async_envs)
 
     def _follow_policy_on_cli(self) -> None:
-        """Adopt (or check against) the action names of the `--policy.path` checkpoint, if any.
+        """Adopt (or check against) the action names and the screen pooling of the `--policy.path`
+        checkpoint, if any (module docstring).
 
         lerobot-eval builds the env before the policy and hands the env config, not the policy config,
         to the env factory; the policy path is on the command line though, which is the same place
@@ -131,25 +135,31 @@ class AtariEnvConfig(EnvConfig):
         """
         from lerobot.configs import parser
 
-        policy_names = read_policy_action_names(parser.get_path_arg("policy"))
-        if policy_names is None:
-            return
-        if parser.parse_arg("env.action_names") is None:
-            if policy_names != self.action_names:
-                logger.info("atari env: using the policy's action names %s", policy_names)
-            self.action_names = policy_names
-        else:
-            check_action_names(policy_names, self.action_names)
+        saved = read_saved_config(parser.get_path_arg("policy")) or {}
+        if names := saved.get("action_names"):
+            policy_names = [str(n) for n in names]
+            if parser.parse_arg("env.action_names") is None:
+                if policy_names != self.action_names:
+                    logger.info("atari env: using the policy's action names %s", policy_names)
+                self.action_names = policy_names
+            else:
+                check_action_names(policy_names, self.action_names)
+        if (pooled := saved.get("max_pool_frames")) is not None and int(pooled) != self.max_pool_frames:
+            if parser.parse_arg("env.max_pool_frames") is None:
+                logger.info("atari env: screens pooled over the policy's %d frames", int(pooled))
+                self.max_pool_frames = int(pooled)
+            else:
+                logger.warning(
+                    "atari env: --env.max_pool_frames=%d, but the policy was trained on screens pooled "
+                    "over %d frames",
+                    self.max_pool_frames,
+                    int(pooled),
+                )
 
 
-def read_policy_action_names(policy_path: str | Path | None) -> list[str] | None:
-    """`action_names` from a local checkpoint's `config.json`, or None (no path, hub id, no field)."""
-    if not policy_path:
-        return None
-    config_file = Path(policy_path) / "config.json"
-    if not config_file.is_file():
-        return None
-    names = json.loads(config_file.read_text()).get("action_names")
+def read_policy_action_names(policy_path: str | None) -> list[str] | None:
+    """`action_names` from a checkpoint's `config.json` (a local folder or a hub id), or None."""
+    names = (read_saved_config(policy_path) or {}).get("action_names")
     return [str(n) for n in names] if names else None
 
 

@@ -79,7 +79,7 @@ class SwinPlusConfig(PreTrainedConfig):
             per-pixel median).
         max_pool_frames: the screens it was trained on, each the pixel-wise max of a decision's last N
             emulator frames (1: the last frame, as in an AGC release). Recorded, not applied: the env
-            pools (`--env.max_pool_frames`, which the model card's command passes).
+            pools, and the `atari` env adopts this value from `--policy.path`'s config.
         vit_dim, vit_heads: token width and attention heads of the `vit` backbone (its depth is
             `sum(depths)`, so it has as many blocks and heads as Swin+).
         dt_context: frames (and returns-to-go, previous actions) in the `dt` backbone's context.

@@ -23,9 +23,10 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from huggingface_hub import hf_hub_download
 from huggingface_hub.constants import CONFIG_NAME
 from lerobot.configs import PreTrainedConfig
+
+from .saved_config import saved_config_file
 
 RETIRED_TAG = "retired-levers"
 
@@ -84,25 +85,6 @@ def _same(value: Any, default: Any) -> bool:
     if isinstance(default, str):
         return value == default
     return isinstance(value, int | float) and not isinstance(value, bool) and value == default
-
-
-def saved_config_file(name_or_path: str | Path, hub_kwargs: Mapping[str, Any]) -> Path | None:
-    """The `config.json` that `PreTrainedConfig.from_pretrained` would read: in a local folder, or
-    fetched from the hub with the same arguments; None where there is none (lerobot then says so)."""
-    if Path(name_or_path).is_dir():
-        path = Path(name_or_path) / CONFIG_NAME
-        return path if path.is_file() else None
-    names = ("revision", "cache_dir", "force_download", "proxies", "token", "local_files_only")
-    try:
-        return Path(
-            hf_hub_download(
-                repo_id=str(name_or_path),
-                filename=CONFIG_NAME,
-                **{k: hub_kwargs[k] for k in names if k in hub_kwargs},
-            )
-        )
-    except Exception:  # noqa: BLE001 - lerobot's own read raises the error the user should see
-        return None
 
 
 def install_retired_field_check(policy_type: str) -> None:
