@@ -84,6 +84,24 @@ def make_mspacman_dataset(
     return ds
 
 
+def train_command(
+    dataset: Path,
+    out: Path,
+    *flags: str,
+    repo_id: str = "local/mspacman",
+    steps: int = 2,
+    save_freq: int | None = 2,
+    log_freq: int | None = None,
+) -> list[str]:
+    """A few CPU `lerobot-train` steps of a swinplus policy at batch 4 on `dataset` into `out`, with
+    `flags` (more `--policy.*` flags) after `--policy.type`."""
+    cmd = ["lerobot-train", "--policy.type=swinplus", *flags, f"--dataset.repo_id={repo_id}"]
+    cmd += [f"--dataset.root={dataset}", "--policy.device=cpu", f"--output_dir={out}"]
+    cmd += [f"--steps={steps}", "--batch_size=4", "--num_workers=0"]
+    cmd += [f"--log_freq={log_freq}"] if log_freq is not None else []
+    return cmd + ([f"--save_freq={save_freq}"] if save_freq is not None else [])
+
+
 def run_cli(args: list[str], cwd: Path, env: dict[str, str] | None = None, timeout: float = 600) -> str:
     """Run one of this environment's console scripts offline (plus `env`); fail with its output
     tail. Returns stdout + stderr.

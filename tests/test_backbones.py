@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 import torch
-from lerobot_fixtures import make_config, run_cli
+from lerobot_fixtures import make_config, run_cli, train_command
 
 from lerobot_swinplus import SwinPlusConfig, SwinPlusPolicy
 from lerobot_swinplus.policy.backbone_swinplus import SwinPlusBackbone
@@ -250,23 +250,7 @@ def test_lerobot_train_each_backbone(backbone: str, mspacman_dataset: Path, tmp_
     """A few real `lerobot-train` steps; for `dt`, lerobot's delta indices build the context, and
     the checkpoint then plays through `lerobot-eval --env.type=atari`."""
     out = tmp_path / "run"
-    log = run_cli(
-        [
-            "lerobot-train",
-            "--policy.type=swinplus",
-            f"--policy.backbone={backbone}",
-            "--dataset.repo_id=local/mspacman",
-            f"--dataset.root={mspacman_dataset}",
-            "--policy.device=cpu",
-            f"--output_dir={out}",
-            "--steps=2",
-            "--batch_size=4",
-            "--num_workers=0",
-            "--log_freq=1",
-            "--save_freq=2",
-        ],
-        tmp_path,
-    )
+    log = run_cli(train_command(mspacman_dataset, out, f"--policy.backbone={backbone}", log_freq=1), tmp_path)
     assert "loss_h0:" in log and "acc_h5:" in log
     ckpt = out / "checkpoints" / "last" / "pretrained_model"
     assert json.loads((ckpt / "config.json").read_text())["backbone"] == backbone

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 from agc_fixtures import make_agc_root
 from lerobot.datasets import LeRobotDatasetMetadata
-from test_swinplus_train import run_cli
+from lerobot_fixtures import run_cli, train_command
 
 from lerobot_swinplus import SwinPlusPolicy
 from lerobot_swinplus.jobs.commands import parse_train_log
@@ -23,21 +23,8 @@ def test_converted_agc_fixture_trains(dialect: str, tmp_path: Path) -> None:
     dataset = tmp_path / "dataset"
     run_cli(["agc-to-lerobot", str(root), "--game", "mspacman", "--output", str(dataset)], tmp_path)
     out = tmp_path / "run"
-    log = run_cli(
-        [
-            "lerobot-train",
-            "--policy.type=swinplus",
-            "--dataset.repo_id=local/agc_mspacman",
-            f"--dataset.root={dataset}",
-            "--policy.device=cpu",
-            f"--output_dir={out}",
-            "--steps=2",
-            "--batch_size=4",
-            "--num_workers=0",
-            "--log_freq=1",
-        ],
-        tmp_path,
-    )
+    command = train_command(dataset, out, repo_id="local/agc_mspacman", log_freq=1, save_freq=None)
+    log = run_cli(command, tmp_path)
     # Both steps ran and logged a finite loss and an accuracy.
     assert re.findall(r" step:(\d+) ", log) == ["1", "2"]
     rows = parse_train_log(log, log_freq=1)

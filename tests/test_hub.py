@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 import torch
 from lerobot.policies.factory import make_pre_post_processors
-from lerobot_fixtures import run_cli
+from lerobot_fixtures import run_cli, train_command
 
 from lerobot_swinplus import SwinPlusConfig, SwinPlusPolicy
 from lerobot_swinplus.policy.model_card import make_model_card, write_model_card
@@ -65,23 +65,8 @@ def test_train_push_then_share_an_evaluated_card(mspacman_dataset: Path, tmp_pat
     """`lerobot-train --policy.push_to_hub=true` uploads exactly the hub-format files, and the
     uploaded folder alone plays through `lerobot-eval --policy.path`."""
     out = tmp_path / "run"
-    calls, store = run_intercepted(
-        [
-            "lerobot-train",
-            "--policy.type=swinplus",
-            "--policy.push_to_hub=true",
-            "--policy.repo_id=user/swinplus-test",
-            "--dataset.repo_id=local/mspacman",
-            f"--dataset.root={mspacman_dataset}",
-            "--policy.device=cpu",
-            f"--output_dir={out}",
-            "--steps=2",
-            "--batch_size=4",
-            "--num_workers=0",
-            "--save_freq=2",
-        ],
-        tmp_path,
-    )
+    flags = ("--policy.push_to_hub=true", "--policy.repo_id=user/swinplus-test")
+    calls, store = run_intercepted(train_command(mspacman_dataset, out, *flags), tmp_path)
     uploads = [c for c in calls if c["call"] == "upload_folder"]
     assert {c["repo_id"] for c in uploads} == {"user/swinplus-test"}
     files = sorted(f for c in uploads for f in c["files"])

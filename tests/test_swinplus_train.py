@@ -9,7 +9,7 @@ import pytest
 import torch
 from lerobot.datasets import LeRobotDataset
 from lerobot.policies.factory import make_pre_post_processors
-from lerobot_fixtures import run_cli
+from lerobot_fixtures import run_cli, train_command
 
 from lerobot_swinplus import SwinPlusPolicy
 
@@ -18,22 +18,7 @@ from lerobot_swinplus import SwinPlusPolicy
 def test_lerobot_train_and_resume(mspacman_dataset: Path, tmp_path: Path) -> None:
     out = tmp_path / "run"
     # No policy flags but the device: no discover_packages_path, no push_to_hub, no repo_id.
-    log = run_cli(
-        [
-            "lerobot-train",
-            "--policy.type=swinplus",
-            "--dataset.repo_id=local/mspacman",
-            f"--dataset.root={mspacman_dataset}",
-            "--policy.device=cpu",
-            f"--output_dir={out}",
-            "--steps=3",
-            "--batch_size=4",
-            "--num_workers=0",
-            "--log_freq=1",
-            "--save_freq=3",
-        ],
-        tmp_path,
-    )
+    log = run_cli(train_command(mspacman_dataset, out, steps=3, log_freq=1, save_freq=3), tmp_path)
     assert "loss_h0:" in log and "acc_h5:" in log and " acc:" in log
     ckpt = out / "checkpoints" / "last" / "pretrained_model"
     names = {p.name for p in ckpt.iterdir()}

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 import torch
 from lerobot.datasets import LeRobotDatasetMetadata
-from lerobot_fixtures import SMALL, make_config, run_cli
+from lerobot_fixtures import SMALL, make_config, run_cli, train_command
 from safetensors.torch import load_file
 
 from lerobot_swinplus import SwinPlusPolicy
@@ -106,24 +106,8 @@ def test_lerobot_train_saves_the_average_and_eval_can_play_it(mspacman_dataset: 
     and `play_ema` loads it in place of them; the saved Preprocessor holds the median background of the
     dataset's frames."""
     out = tmp_path / "run"
-    run_cli(
-        [
-            "lerobot-train",
-            "--policy.type=swinplus",
-            "--policy.ema_decay=0.5",
-            "--policy.augment_shift=4",
-            "--policy.n_obs_steps=2",
-            "--dataset.repo_id=local/mspacman",
-            f"--dataset.root={mspacman_dataset}",
-            "--policy.device=cpu",
-            f"--output_dir={out}",
-            "--steps=2",
-            "--batch_size=4",
-            "--num_workers=0",
-            "--save_freq=2",
-        ],
-        tmp_path,
-    )
+    flags = ("--policy.ema_decay=0.5", "--policy.augment_shift=4", "--policy.n_obs_steps=2")
+    run_cli(train_command(mspacman_dataset, out, *flags), tmp_path)
     ckpt = out / "checkpoints" / "last" / "pretrained_model"
     (state,) = ckpt.glob("*swinplus_preprocessor.safetensors")
     meta = LeRobotDatasetMetadata("local/mspacman", root=mspacman_dataset)

@@ -10,13 +10,12 @@ Importing this package registers the env:
 """
 
 from .atari_env import AtariEnv, map_action_names, register_atari_envs
-from .configuration_atari import AtariEnvConfig, check_action_names, read_policy_action_names
+from .configuration_atari import AtariEnvConfig, check_action_names
 
 __all__ = [
     "AtariEnv",
     "AtariEnvConfig",
     "check_action_names",
     "map_action_names",
-    "read_policy_action_names",
     "register_atari_envs",
 ]

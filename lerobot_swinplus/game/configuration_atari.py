@@ -157,12 +157,6 @@ class AtariEnvConfig(EnvConfig):
                 )
 
 
-def read_policy_action_names(policy_path: str | None) -> list[str] | None:
-    """`action_names` from a checkpoint's `config.json` (a local folder or a hub id), or None."""
-    names = (read_saved_config(policy_path) or {}).get("action_names")
-    return [str(n) for n in names] if names else None
-
-
 def check_action_names(
     policy_names: list[str] | tuple[str, ...], env_names: list[str] | tuple[str, ...]
 ) -> None:

@@ -43,7 +43,8 @@ def summarise(cells: list[dict], backbone: str) -> dict:
     }
 
 
-def _by_seed(cells: list[dict], backbone: str) -> dict[int, dict]:
+def by_seed(cells: list[dict], backbone: str) -> dict[int, dict]:
+    """`backbone`'s cells by training seed."""
     return {c["seed"]: c for c in cells if c["backbone"] == backbone}
 
 
@@ -64,7 +65,7 @@ def paired_score_difference(cells: list[dict], a: str, b: str) -> tuple[float, f
     is what dominates a backbone's score (one recipe has scored 1,363-2,019 across seeds); an error
     over games alone would hide that.
     """
-    sa, sb = _by_seed(cells, a), _by_seed(cells, b)
+    sa, sb = by_seed(cells, a), by_seed(cells, b)
     per_seed, games = [], 0
     for seed in sorted(sa.keys() & sb.keys()):
         ka = dict(zip(sa[seed]["game_seeds"], sa[seed]["scores"], strict=True))
@@ -82,7 +83,7 @@ def accuracy_difference(cells: list[dict], a: str, b: str) -> tuple[float, float
     """Mean and standard error over training seeds of (held-out accuracy of `a` - that of `b`),
     paired by training seed (the same split and the same sampling seed for both), and the number of
     seeds."""
-    sa, sb = _by_seed(cells, a), _by_seed(cells, b)
+    sa, sb = by_seed(cells, a), by_seed(cells, b)
     per_seed = [sa[s]["heldout"] - sb[s]["heldout"] for s in sorted(sa.keys() & sb.keys())]
     if not per_seed:
         raise ValueError(f"{a} and {b} share no training seed")

@@ -32,6 +32,7 @@ from .claims import (
     DISAGREES,
     UNSEPARATED,
     accuracy_difference,
+    by_seed,
     paired_score_difference,
     verdict,
 )
@@ -54,20 +55,18 @@ def load_side(spec: str, label: str) -> list[dict]:
 def report(cells: list[dict]) -> list[str]:
     """Markdown lines: each shared training seed's pair, then the two paired differences, then the
     life ends of the paired cells (`life_end_lines`)."""
-    by = {s: {c["backbone"]: c for c in cells if c["seed"] == s} for s in {c["seed"] for c in cells}}
-    shared = sorted(s for s, pair in by.items() if len(pair) == 2)
+    recipe, control = by_seed(cells, "recipe"), by_seed(cells, "control")
+    shared = sorted(recipe.keys() & control.keys())
     if not shared:
         raise SystemExit(f"{TOOL}: the two sides share no training seed")
-    if apart := [
-        s for s in shared if not set(by[s]["recipe"]["game_seeds"]) & set(by[s]["control"]["game_seeds"])
-    ]:
+    if apart := [s for s in shared if not set(recipe[s]["game_seeds"]) & set(control[s]["game_seeds"])]:
         raise SystemExit(f"{TOOL}: training seed(s) {apart}: the two checkpoints played no common game seed")
     lines = [
         "| training seed | recipe: score (held-out) | control: score (held-out) | difference |",
         "|---|---|---|---|",
     ]
     for s in shared:
-        a, b = by[s]["recipe"], by[s]["control"]
+        a, b = recipe[s], control[s]
         ma, mb = float(np.mean(a["scores"])), float(np.mean(b["scores"]))
         lines.append(
             f"| {s} | {ma:,.1f} ({a['heldout']:.3f}) | {mb:,.1f} ({b['heldout']:.3f}) | {ma - mb:+,.1f} |"
@@ -82,7 +81,7 @@ def report(cells: list[dict]) -> list[str]:
         f"error over {n} training seeds, {games} games paired by game seed).",
         f"- Held-out accuracy, recipe - control: {100 * da:+.1f} ± {100 * sea:.1f} percentage points.",
     ]
-    return lines + life_end_lines([by[s]["recipe"] for s in shared], [by[s]["control"] for s in shared])
+    return lines + life_end_lines([recipe[s] for s in shared], [control[s] for s in shared])
 
 
 def life_end_lines(recipe: list[dict], control: list[dict]) -> list[str]:
