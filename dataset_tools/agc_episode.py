@@ -1,8 +1,9 @@
 """Plan one episode from a repaired trajectory: which rows become frames, with what labels.
 
 Conventions (docs/dataset.md):
-- With `stride` k, rows 0, k, 2k, ... are candidates; a candidate whose press the kept set cannot
-  express is dropped (`ActionSet`). The action of a kept row is its own row's press, labelled.
+- With `stride` k, rows 0, k, 2k, ... are candidates; a candidate the recorder marked frozen (no
+  press could change the game, `agc_layout.read_frozen`) is dropped, and so is one whose press the
+  kept set cannot express (`ActionSet`). The action of a kept row is its own row's press, labelled.
 - Screen j was captured before action j, and the reward and terminal of row j+1 are its
   consequence. A kept row j stands for everything until the next kept row j': its `next.reward` is
   the sum of the rewards of rows j+1 .. j' and its `next.done` is any terminal among them. Rows
@@ -36,6 +37,7 @@ class EpisodePlan:
         reward: float32 `next.reward`; done: bool `next.done`.
         n_rows: rows of the (repaired) trajectory.
         dropped_stride: rows skipped by the stride.
+        dropped_frozen: stride candidates dropped as frozen boards.
         presses: `(18,)` int64, per ALE id, the stride candidates with that press.
         dropped_actions: `(18,)` int64, per ALE id, stride candidates dropped for their press.
         mapped: kept frames whose press was labelled with another class (`ActionSet.mapped`).
@@ -50,6 +52,7 @@ class EpisodePlan:
     done: np.ndarray
     n_rows: int
     dropped_stride: int
+    dropped_frozen: int
     presses: np.ndarray
     dropped_actions: np.ndarray
     mapped: int
@@ -59,14 +62,25 @@ class EpisodePlan:
         return len(self.rows)
 
 
-def plan_episode(traj: Trajectory, actions: ActionSet, stride: int = 1) -> EpisodePlan:
-    """The kept frames of `traj` and their labels (see the module docstring)."""
+def plan_episode(
+    traj: Trajectory, actions: ActionSet, stride: int = 1, frozen: np.ndarray | None = None
+) -> EpisodePlan:
+    """The kept frames of `traj` and their labels (see the module docstring); `frozen[k]` marks row k
+    a frozen board. Rows past the end of `frozen` were no decision (the recorder's last row holds the
+    final state, where nobody pressed) and count as frozen."""
     if stride < 1:
         raise ValueError(f"stride must be >= 1, got {stride}")
     n = len(traj)
     cand = np.arange(0, n, stride, dtype=np.int64)
+    is_frozen = np.zeros(len(cand), bool)
+    if frozen is not None:
+        inside = cand < len(frozen)
+        is_frozen[inside] = frozen[cand[inside]]
+        is_frozen[~inside] = True
     cls = actions.map(traj.action[cand])
-    keep = cls != DROPPED
+    # Counted per press below only where the press itself is outside the set.
+    outside = (cls == DROPPED) & ~is_frozen
+    keep = (cls != DROPPED) & ~is_frozen
     rows = cand[keep]
 
     # Kept row i owns rows rows[i]+1 .. rows[i+1] (the last one: to n-1; the first one also rows 0 ..
@@ -90,8 +104,9 @@ def plan_episode(traj: Trajectory, actions: ActionSet, stride: int = 1) -> Episo
         done=done,
         n_rows=n,
         dropped_stride=n - len(cand),
-        presses=np.bincount(traj.action[cand], minlength=n_ids),
-        dropped_actions=np.bincount(traj.action[cand[~keep]], minlength=n_ids),
+        dropped_frozen=int(is_frozen.sum()),
+        presses=np.bincount(traj.action[cand[~is_frozen]], minlength=n_ids),
+        dropped_actions=np.bincount(traj.action[cand[outside]], minlength=n_ids),
         mapped=int(actions.mapped[traj.action[rows]].sum()),
         score=int(traj.reward.sum()),
     )

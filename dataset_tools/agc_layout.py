@@ -9,7 +9,9 @@ A trajectory file is a metadata line (`db traj id : N`), a header
 before action `k` was applied.
 
 Beside the layout, the demonstration recorder (`lerobot_swinplus.game.recorder`) writes who pressed
-what at each decision, `<root>/actors/<game>/<N>.csv` (`frame,actor,action`).
+what at each decision, `<root>/actors/<game>/<N>.csv` (`frame,actor,action,frozen`): `frozen` is 1
+where no press could change the game (the row's action is then no label, and the converter drops the
+frame whatever its press; older files without the column mark nothing).
 
 The reader lives in `dataset_tools.agc_parser`; this module holds what the reader, the converter and
 the recorder share: the vocabulary (ALE action ids, the paper's actions, the screen size, 60 Hz), the
@@ -55,7 +57,7 @@ ALE_ACTION_IDS: dict[str, int] = {name: i for i, name in enumerate(ALE_ACTION_NA
 PAPER_ACTIONS: tuple[str, ...] = ("UP", "RIGHT", "LEFT", "DOWN")
 
 AGC_HEADER = "frame,reward,score,terminal,action"
-ACTORS_HEADER = "frame,actor,action"
+ACTORS_HEADER = "frame,actor,action,frozen"
 # AGC records every emulator frame of the 60 Hz console.
 AGC_FPS = 60
 SCREEN_HEIGHT, SCREEN_WIDTH = 210, 160
@@ -96,15 +98,29 @@ def read_actors(root: Path, game: str, traj_id: int) -> tuple[list[str], list[in
     return [r["actor"] for r in rows], [int(r["action"]) for r in rows]
 
 
-def write_actors(root: Path, game: str, traj_id: int, pressed: list[tuple[int, str, int]]) -> None:
-    """Write `(frame, actor, ale_action)` per decision, atomically (a `.partial` file, then a rename)."""
+def read_frozen(root: Path, game: str, traj_id: int) -> np.ndarray | None:
+    """`(decisions,)` bool, the decisions the recorder marked frozen; None without an actors file, or
+    one written before the column existed."""
+    path = actors_path(root, game, traj_id)
+    if not path.is_file():
+        return None
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    if rows and "frozen" not in rows[0]:
+        return None
+    return np.array([r["frozen"] == "1" for r in rows], dtype=bool)
+
+
+def write_actors(root: Path, game: str, traj_id: int, pressed: list[tuple[int, str, int, bool]]) -> None:
+    """Write `(frame, actor, ale_action, frozen)` per decision, atomically (a `.partial` file, then a
+    rename)."""
     path = actors_path(root, game, traj_id)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".csv.partial")
     with open(tmp, "w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(ACTORS_HEADER.split(","))
-        writer.writerows(pressed)
+        writer.writerows((frame, actor, action, int(frozen)) for frame, actor, action, frozen in pressed)
     os.replace(tmp, path)
 
 

@@ -3,7 +3,8 @@
 Its invariant (tested): `frames.kept + sum(frames.dropped.values()) == frames.read`, and
 `trajectories.converted + sum(trajectories.skipped.values()) == trajectories.read`. `presses` gives,
 for each of the 18 ALE presses, its label in this conversion (`kept` as itself, `mapped` to another
-class, or `dropped`, `agc_actions`) and how many stride candidates had it.
+class, or `dropped`, `agc_actions`) and how many stride candidates had it (frozen boards left out:
+their row's action is no press, `frames.dropped.frozen_board` counts them).
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ class SummaryBuilder:
             "rows_without_screen": 0,
             "min_score": 0,
             "stride": 0,
+            "frozen_board": 0,
             "action_outside_set": 0,
         }
     )
@@ -90,6 +92,7 @@ class SummaryBuilder:
 
     def _count_drops(self, plan: EpisodePlan) -> None:
         self.dropped["stride"] += plan.dropped_stride
+        self.dropped["frozen_board"] += plan.dropped_frozen
         self.dropped["action_outside_set"] += int(plan.dropped_actions.sum())
         self.dropped_actions += plan.dropped_actions
         self.presses += plan.presses

@@ -25,7 +25,7 @@ from dataset_tools.agc_actions import ActionSet
 from dataset_tools.agc_episode import EpisodePlan, plan_episode
 from dataset_tools.agc_errors import AgcError, AgcInputError
 from dataset_tools.agc_games import check_game, game_action_set
-from dataset_tools.agc_layout import screens_dir, trajectory_path
+from dataset_tools.agc_layout import read_frozen, screens_dir, trajectory_path
 from dataset_tools.agc_parser import count_screens, read_trajectory, repair_trajectory
 from dataset_tools.agc_screens import quiet_opencv
 from dataset_tools.agc_spacing import resolve_spacing
@@ -81,7 +81,7 @@ def _plan_all(
         summary.add_read(raw, repairs)
         for note in repairs.notes:
             logger.warning("%s: %s", raw.path, note)
-        plan = plan_episode(traj, actions, stride)
+        plan = plan_episode(traj, actions, stride, read_frozen(agc_root, game, tid))
         if min_score is not None and plan.score < min_score:
             summary.add_skipped(plan, "min_score")
         elif len(plan) == 0:

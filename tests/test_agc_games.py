@@ -226,11 +226,12 @@ def test_every_episode_ends_with_done(tmp_path: Path) -> None:
 
 
 def _as_recording(root: Path, game: str = "mspacman") -> None:
-    """Give a fixture root what agc-record writes beside the layout (actors/<game>/<id>.csv), and the
-    recorder's last row: the final state, NOOP, game over."""
+    """Give a fixture root what agc-record writes beside the layout (actors/<game>/<id>.csv, one row
+    per decision: all rows but the last, none frozen), and the recorder's last row: the final state,
+    NOOP, game over."""
     for tid, traj in source_of(root).items():
         _set_last_row(root, game, tid, ALE_ACTION_IDS["NOOP"], terminal=True)
-        write_actors(root, game, tid, [(r.frame, "expert", r.action) for r in traj.rows])
+        write_actors(root, game, tid, [(r.frame, "expert", r.action, False) for r in traj.rows[:-1]])
 
 
 def test_the_spacing_is_the_envs_decision() -> None:

@@ -54,7 +54,7 @@ def test_layout_and_rows(recorded: tuple[Path, list[dict]]) -> None:
     # The intro is frozen (NOOP), then the expert labels every decision that matters.
     assert labels[:50] == [NOOP] * 50 and labels[-1] != NOOP
     assert s["frozen"] == labels.count(NOOP) and 50 <= s["frozen"] < STEPS - 30
-    assert sum(s["labels"].values()) == STEPS and s["labels"]["NOOP"] == s["frozen"]
+    assert sum(s["labels"].values()) == STEPS - s["frozen"] and "NOOP" not in s["labels"]
     # Running score = sum of rewards so far; the final row carries the last decision's reward.
     np.testing.assert_array_equal(traj.score, np.cumsum(traj.reward))
     assert traj.score[-1] == s["score"] and not traj.terminal.any()  # cut by max_steps, not game over

@@ -28,7 +28,7 @@ from lerobot_swinplus.jobs.run_folder import Job
 @pytest.mark.slow
 def test_an_agc_release_converts_to_the_envs_decision_spacing(tmp_path: Path) -> None:
     root = make_agc_root(tmp_path, n_traj=2, n_frames=64)
-    args = argparse.Namespace(agc_root=root)
+    args = argparse.Namespace(agc_root=root, game="mspacman")
     job = Job(tmp_path / "run", SCALES["default"], args)
     job.logs.mkdir(parents=True)
     convert_stage(job, job.demos, job.dataset(0), "round0")  # the stage swinplus-pipeline --agc-root runs

@@ -136,6 +136,7 @@ def test_v2_round_trip_features_and_summary(tmp_path):
             "rows_without_screen": 0,
             "min_score": 0,
             "stride": 80 - len(candidates),
+            "frozen_board": 0,
             "action_outside_set": len(dropped),
         },
     }

@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 
 from lerobot_swinplus.game import baseline_cache as bc
+from lerobot_swinplus.game import baseline_key as bk
 from lerobot_swinplus.game import expert as expert_pkg
 
 REBUILD = "python -m lerobot_swinplus.game.baseline_cache --build"
@@ -98,24 +99,24 @@ def test_the_key_changes_with_every_part_and_only_with_them(tmp_path: Path, monk
     root = tmp_path / "code"
     for name in sources:
         (root / name).parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy(bc._code_root() / name, root / name)
-    monkeypatch.setattr(bc, "_code_root", lambda: root)
-    bc.source_hashes.cache_clear()
+        shutil.copy(bk._code_root() / name, root / name)
+    monkeypatch.setattr(bk, "_code_root", lambda: root)
+    bk.source_hashes.cache_clear()
     try:
-        assert bc.source_hashes() == sources
+        assert bk.source_hashes() == sources
         (root / planner).write_text((root / planner).read_text() + "\n")
-        bc.source_hashes.cache_clear()
-        changed = bc.source_hashes()
+        bk.source_hashes.cache_clear()
+        changed = bk.source_hashes()
         assert changed[planner] != sources[planner] and {**changed, planner: sources[planner]} == sources
         assert bc.key_of(bc.key_parts("expert", 1000, {})) != keys[0]
     finally:
-        bc.source_hashes.cache_clear()
+        bk.source_hashes.cache_clear()
 
 
 def test_the_hashed_sources_hold_every_project_module_the_agents_import() -> None:
     """Every project module imported by a hashed file is hashed too (package `__init__`s aside, see
     `SOURCE_PATTERNS`), so no code an episode runs can change without changing the key."""
-    root, hashed = bc._code_root(), set(bc.source_files())
+    root, hashed = bk._code_root(), set(bk.source_files())
     assert "lerobot_swinplus/game/expert/planner.py" in hashed and "dataset_tools/agc_layout.py" in hashed
     for name in sorted(hashed):
         package = name.rsplit("/", 1)[0].split("/")
@@ -148,7 +149,7 @@ def test_a_miss_is_played_once_stored_atomically_then_served(cache: Path, plays,
         entry = json.loads(f.read_text())
         assert entry["score"] == score and entry["length"] == 40 == sum(entry["action_counts"])
         assert entry["env"]["max_episode_steps"] == 40 and "episode_log_dir" not in entry["env"]
-        assert set(entry["sources"]) == set(bc.source_files()) and entry["versions"] == bc.library_versions()
+        assert set(entry["sources"]) == set(bk.source_files()) and entry["versions"] == bk.library_versions()
     assert sorted(p.name for p in (tmp_path / "a").iterdir()) == ["seed_1000.npz", "seed_1001.npz"]
 
     again = baseline_scores(
@@ -235,6 +236,7 @@ def test_the_evaluate_stage_serves_cached_baselines_and_keeps_their_action_share
         max_episode_steps=30,
         eval_batch_size=2,
         agc_root=None,
+        game="mspacman",
     )
     results = []
     for run in ("first", "second"):

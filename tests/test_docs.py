@@ -30,3 +30,13 @@ def test_readme_and_main_job_state_the_reports_scores(report: str) -> None:
     main_job = (ROOT / "docs" / "main_job.md").read_text()
     assert stated in main_job, f"docs/main_job.md does not state {report}'s {stated}"
     assert f"{lo:,}-{hi:,}" in main_job or f"best {hi:,}" in main_job, f"{report}'s range {lo:,}-{hi:,}"
+
+
+@pytest.mark.parametrize("game", ["spaceinvaders"])
+def test_games_md_states_each_games_report(game: str) -> None:
+    mean, std, lo, hi = report_score(ROOT / "docs" / "games" / f"{game}_report.md")
+    games = (ROOT / "docs" / "games.md").read_text()
+    assert f"{mean:,.1f} +- {std:,.1f}" in games, (
+        f"docs/games.md does not state {game}'s {mean:,.1f} +- {std:,.1f}"
+    )
+    assert f"{lo:,}-{hi:,}" in games, f"docs/games.md does not state {game}'s range {lo:,}-{hi:,}"

@@ -6,15 +6,16 @@ random agent draws from `default_rng(s)` and the expert breaks its ties with a g
 Its score is therefore a function of its key, and of nothing else:
 
 * the agent (`random` or `expert`) and the seed;
-* the game's settings: the env's and the agent's arguments with every default filled in (so `{}` and
+* the game (`mspacman`, `spaceinvaders`, `qbert`, `pinball`) and its settings: the env's and the agent's arguments with every default filled in (so `{}` and
   `{"frameskip": 4}` are the same game), `max_episode_steps` included, but not `episode_log_dir` or
   `snapshot_every`, which only say where and how densely the env logs the game;
 * the SHA-256 of every project source file an episode runs (`SOURCE_PATTERNS`);
 * the versions of ale-py (the emulator and the ROMs it ships), gymnasium (the wrapper), numpy (the
   RNGs) and opencv (the expert reads the maze with it).
 
-A score is looked up in two layers, in this order: the table shipped in the package
-(`baselines/mspacman_v5.json`, rebuilt with `python -m lerobot_swinplus.game.baseline_cache --build`), then
+A score is looked up in two layers, in this order: the tables shipped in the package, one per game
+(`baselines/<game>_v5.json`, rebuilt with `python -m lerobot_swinplus.game.baseline_cache --build
+--game <game>`), then
 the user cache, one JSON file per game in `$SWINPLUS_BASELINE_CACHE`, else
 `$XDG_CACHE_HOME/lerobot_swinplus/baselines`, else `~/.cache/lerobot_swinplus/baselines`. A miss plays
 the game and writes it to the user cache. Every entry keeps its key's parts beside what was measured
@@ -32,9 +33,7 @@ from __future__ import annotations
 
 import argparse
 import functools
-import hashlib
 import importlib.resources
-import inspect
 import json
 import logging
 import os
@@ -48,33 +47,11 @@ import ale_py
 from tqdm import tqdm
 
 from . import expert
-from .atari_env import AtariEnv
+from .baseline_key import AGENTS, key_of, key_parts, play_function
 
 logger = logging.getLogger("swinplus")
 
-AGENTS = ("random", "expert")
-
-# The project files whose code runs in a baseline episode, relative to the folder that holds the
-# `lerobot_swinplus` and `dataset_tools` packages. These are the agents' modules and every project
-# module they import (tests/test_baseline_cache.py checks that the imports stay inside this set). The
-# package `__init__`s above them (`lerobot_swinplus/__init__.py`, `game/__init__.py` and the policy and
-# env-config modules they import) only re-export and register names: hashing them would throw away
-# every cached score whenever the policy's code changes, which cannot change a baseline's score.
-SOURCE_PATTERNS = (
-    "dataset_tools/agc_layout.py",
-    "lerobot_swinplus/game/atari_env.py",
-    "lerobot_swinplus/game/episode_log.py",
-    "lerobot_swinplus/game/expert/*.py",
-)
-
-# Arguments that change how a game is logged, or what a policy would see, not how these agents play it:
-# the random agent reads no screen, and the expert reads the emulator's last frame, not the pooled one.
-NOT_IN_KEY = frozenset({"episode_log_dir", "snapshot_every", "max_pool_frames"})
-
-# The libraries whose behaviour a score depends on, by import name.
-LIBRARIES = ("ale_py", "gymnasium", "numpy", "cv2")
-
-TABLE = "mspacman_v5.json"
+TABLES = "baselines"  # the shipped tables' folder in the package
 CACHE_ENV = "SWINPLUS_BASELINE_CACHE"
 
 # What the shipped table holds by default: the evaluation seeds of the main job (`--seed 1000
@@ -93,84 +70,15 @@ def quiet_emulator() -> None:
     ale_py.ALEInterface.setLoggerMode(ale_py.LoggerMode.Error)
 
 
-# ---- the key ------------------------------------------------------------------------------------
-def _code_root() -> Path:
-    """The folder holding the `lerobot_swinplus` and `dataset_tools` packages (the repository in an
-    editable install, site-packages otherwise)."""
-    return Path(__file__).resolve().parents[2]
-
-
-def source_files() -> list[str]:
-    """The files of `SOURCE_PATTERNS`, relative to `_code_root()`, sorted."""
-    root = _code_root()
-    files = {p.relative_to(root).as_posix() for pattern in SOURCE_PATTERNS for p in root.glob(pattern)}
-    return sorted(files)
-
-
-@functools.cache
-def source_hashes() -> dict[str, str]:
-    """SHA-256 of each source file an episode runs, read once per process (when its first key is made):
-    a process plays with the code it imported, so a file edited while it runs must not re-key its games."""
-    root = _code_root()
-    return {name: hashlib.sha256((root / name).read_bytes()).hexdigest() for name in source_files()}
-
-
-@functools.cache
-def library_versions() -> dict[str, str]:
-    """The installed versions of `LIBRARIES`."""
-    import importlib
-
-    return {name: str(importlib.import_module(name).__version__) for name in LIBRARIES}
-
-
-def _play_function(agent: str) -> Any:
-    if agent not in AGENTS:
-        raise ValueError(f"agent must be one of {AGENTS}, got {agent!r}")
-    # Looked up on the package at each call, so a test can count the games actually played.
-    return expert.play_expert_episode if agent == "expert" else expert.play_random_episode
-
-
-def game_settings(agent: str, env_kwargs: Mapping[str, Any]) -> dict[str, Any]:
-    """The arguments `agent`'s game is played with: the defaults of `AtariEnv` and of the agent's play
-    function, overridden by `env_kwargs`, without `NOT_IN_KEY`; as JSON gives them back (lists for
-    tuples), so a key computed now equals one read from a file."""
-    settings: dict[str, Any] = {}
-    for fn in (AtariEnv.__init__, _play_function(agent)):
-        for name, p in inspect.signature(fn).parameters.items():
-            if p.default is not inspect.Parameter.empty and p.kind is not p.VAR_KEYWORD:
-                settings[name] = p.default
-    settings.update(env_kwargs)
-    return json.loads(json.dumps({k: v for k, v in settings.items() if k not in NOT_IN_KEY}))
-
-
-def key_parts(
-    agent: str,
-    seed: int,
-    env_kwargs: Mapping[str, Any],
-    sources: Mapping[str, str] | None = None,
-    versions: Mapping[str, str] | None = None,
-) -> dict[str, Any]:
-    """Everything a score depends on (the module docstring); `sources` / `versions` default to this
-    installation's."""
-    return {
-        "agent": agent,
-        "seed": int(seed),
-        "env": game_settings(agent, env_kwargs),
-        "sources": dict(source_hashes() if sources is None else sources),
-        "versions": dict(library_versions() if versions is None else versions),
-    }
-
-
-def key_of(parts: Mapping[str, Any]) -> str:
-    """SHA-256 of the parts as sorted, compact JSON."""
-    text = json.dumps({k: parts[k] for k in ("agent", "seed", "env", "sources", "versions")}, sort_keys=True)
-    return hashlib.sha256(text.encode()).hexdigest()
-
-
 # ---- the two layers -----------------------------------------------------------------------------
-def table_path() -> Path:
-    """The table shipped in the package."""
-    return Path(str(importlib.resources.files("lerobot_swinplus.game") / "baselines" / TABLE))
+def tables_dir() -> Path:
+    """The folder of the tables shipped in the package."""
+    return Path(str(importlib.resources.files("lerobot_swinplus.game") / TABLES))
+
+
+def table_path(game: str = "mspacman") -> Path:
+    """The table shipped in the package for `game`."""
+    return tables_dir() / f"{game}_v5.json"
 
 
 def cache_dir() -> Path:
@@ -225,18 +133,18 @@ def _read_json(path: Path) -> Any:
         raise BaselineCacheError(f"{path}: not a readable JSON cache file ({e}); delete it to replay") from e
 
 
-@functools.cache
-def shipped_table() -> dict[str, dict[str, Any]]:
-    """The shipped table's entries by key (empty when the package has none)."""
-    path = table_path()
-    if not path.is_file():
-        return {}
+def _table_entries(path: Path) -> list[dict[str, Any]]:
     table = _read_json(path)
     entries = table.get("entries") if isinstance(table, dict) else None
     if not isinstance(entries, list):
         raise BaselineCacheError(f"{path}: no `entries` list; rebuild it with --build")
-    checked = [_checked(e, path) for e in entries]
-    return {e["key"]: e for e in checked}
+    return [_checked(e, path) for e in entries]
+
+
+@functools.cache
+def shipped_table() -> dict[str, dict[str, Any]]:
+    """The entries of every shipped table, by key (the game is part of the key; empty without tables)."""
+    return {e["key"]: e for path in sorted(tables_dir().glob("*.json")) for e in _table_entries(path)}
 
 
 def lookup(agent: str, seed: int, env_kwargs: Mapping[str, Any]) -> dict[str, Any] | None:
@@ -259,7 +167,7 @@ def missing(agent: str, seeds: Iterable[int], env_kwargs: Mapping[str, Any]) -> 
 def play(agent: str, seed: int, env_kwargs: Mapping[str, Any]) -> dict[str, Any]:
     """Play the game (writing its episode log if `env_kwargs` names an `episode_log_dir`) and return it
     as an entry; stores nothing. A module-level function, so a process pool can run it."""
-    summary = _play_function(agent)(seed=seed, **env_kwargs)
+    summary = play_function(agent)(seed=seed, **env_kwargs)
     parts = key_parts(agent, seed, env_kwargs)
     return {
         "key": key_of(parts),
@@ -323,9 +231,7 @@ def build_table(
     libraries; a stale one could never be served), and those of `agents` on `seeds` with `env_kwargs`,
     served from a layer or played (and stored in the user cache as they finish)."""
     quiet_emulator()
-    old = shipped_table().values() if path == table_path() else []
-    if path != table_path() and path.is_file():
-        old = [_checked(e, path) for e in _read_json(path).get("entries", [])]
+    old = _table_entries(path) if path.is_file() else []
     kept = {e["key"]: e for e in old if _still_current(e)}
     for agent in agents:
         for seed in tqdm(seeds, desc=f"{agent} agent", unit="game"):
@@ -365,19 +271,30 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--agents", default=",".join(AGENTS), help="comma-separated subset of random,expert")
     parser.add_argument(
+        "--game", default="mspacman", help=f"the game, one with an expert: {', '.join(expert.EXPERT_GAMES)}"
+    )
+    parser.add_argument(
         "--max-episode-steps",
         type=int,
         help="cap on decisions per game (default: full games, the main job's)",
     )
-    parser.add_argument("--output", type=Path, help="where to write the table (default: the package's)")
+    parser.add_argument(
+        "--output", type=Path, help="where to write the table (default: the package's for --game)"
+    )
     args = parser.parse_args(argv)
     if not args.build:
         parser.print_help()
         return 0
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s", datefmt="%H:%M:%S")
     agents = [a for a in args.agents.split(",") if a]
+    if args.game not in expert.EXPERT_GAMES:
+        parser.error(
+            f"--game {args.game}: no expert plays it; the games are {', '.join(expert.EXPERT_GAMES)}"
+        )
     env = {"max_episode_steps": args.max_episode_steps} if args.max_episode_steps else {}
-    path = args.output or table_path()
+    if args.game != "mspacman":
+        env["game"] = args.game
+    path = args.output or table_path(args.game)
     table = build_table(parse_seeds(args.seeds), env, path, agents)
     for e in table["entries"]:
         cap = e["env"]["max_episode_steps"]

@@ -1,4 +1,7 @@
-"""What ended each life of a Ms. Pac-Man game, read from the env's episode log (`episode_log`).
+"""What ended each life of a game, read from the env's episode log (`episode_log`).
+
+In every game a life ends where ALE's `lives` drops. Other games get the lives, how long each lasted
+and its points; Ms. Pac-Man's lives are also told apart by what the player did before the catch.
 
 A life ends when a ghost catches the player; the question is what the player was doing then. The log's
 RAM (never an input of the policy) gives the player's heading and whether anything moves, its rewards
@@ -33,6 +36,8 @@ STALL_DECISIONS = 60
 DITHER_DECISIONS = 20
 DITHER_REVERSALS = 3
 CAUSES = ("stalled", "dithering", "caught while scoring")
+# The one cause of games without a reading of their RAM.
+LOST = "life lost"
 
 
 def _reversals(heading: np.ndarray) -> np.ndarray:
@@ -42,8 +47,27 @@ def _reversals(heading: np.ndarray) -> np.ndarray:
     return turned
 
 
+def lives_lost(log: dict[str, np.ndarray]) -> list[dict[str, Any]]:
+    """One record per life lost in `log` (a `read_episode_logs` entry), from ALE's lives alone, for any
+    game: `decision` (where `lives` drops), `lived` (decisions since the life began), `points` (scored
+    in that life) and `cause` (`LOST`)."""
+    lives, rewards = log["lives"].astype(int), log["rewards"]
+    ends, start = [], 0
+    for t in np.flatnonzero(np.diff(lives) < 0) + 1:
+        ends.append(
+            {
+                "decision": int(t),
+                "lived": int(t - start),
+                "points": float(rewards[start:t].sum()),
+                "cause": LOST,
+            }
+        )
+        start = int(t)
+    return ends
+
+
 def life_ends(log: dict[str, np.ndarray]) -> list[dict[str, Any]]:
-    """One record per life lost in `log` (a `read_episode_logs` entry with `lives` and `ram`).
+    """One record per life lost in `log` (a Ms. Pac-Man `read_episode_logs` entry with `lives` and `ram`).
 
     Each: `decision` (index of the catch), `lived` (decisions since the life began), `points`
     (scored in that life), `idle` (playable decisions, frozen ones left out, since the last points
@@ -85,13 +109,16 @@ def life_ends(log: dict[str, np.ndarray]) -> list[dict[str, Any]]:
     return ends
 
 
-def summarise(logs: dict[int, dict[str, np.ndarray]]) -> dict[str, Any] | None:
-    """Life ends over every logged game with a RAM log: counts per cause, how the games ended, and
-    per game the causes in order. None if no log has RAM (logs written before it existed)."""
-    games = {seed: log for seed, log in logs.items() if "ram" in log and len(log["ram"])}
+def summarise(logs: dict[int, dict[str, np.ndarray]], game: str = "mspacman") -> dict[str, Any] | None:
+    """Life ends over every logged game: counts per cause, how the games ended, and per game the causes
+    in order (`thresholds` None where the causes are ALE's lives alone, every game but Ms. Pac-Man's).
+    None if no game is logged (or, for Ms. Pac-Man, none has RAM: logs written before it existed)."""
+    pacman = game == "mspacman"
+    games = {seed: log for seed, log in logs.items() if not pacman or ("ram" in log and len(log["ram"]))}
     if not games:
         return None
-    per_game = {seed: life_ends(log) for seed, log in sorted(games.items())}
+    causes = CAUSES if pacman else (LOST,)
+    per_game = {seed: (life_ends if pacman else lives_lost)(log) for seed, log in sorted(games.items())}
     ends = [e for game in per_game.values() for e in game]
     counts = Counter(e["cause"] for e in ends)
     return {
@@ -107,7 +134,7 @@ def summarise(logs: dict[int, dict[str, np.ndarray]]) -> dict[str, Any] | None:
                 if counts[c]
                 else None,
             }
-            for c in CAUSES
+            for c in causes
         },
         "games_to_the_step_limit": sum(not bool(log["finished"]) for log in games.values()),
         "per_game": {int(s): [e["cause"] for e in game] for s, game in per_game.items()},
@@ -115,5 +142,7 @@ def summarise(logs: dict[int, dict[str, np.ndarray]]) -> dict[str, Any] | None:
             "stall_decisions": STALL_DECISIONS,
             "dither_decisions": DITHER_DECISIONS,
             "dither_reversals": DITHER_REVERSALS,
-        },
+        }
+        if pacman
+        else None,
     }

@@ -2,7 +2,7 @@
 says what is written and how).
 
     agc-record --game mspacman --episodes 10 --output DEMO_ROOT [--seed 0] [--noise 0.1] [--workers 2]
-    agc-record --game mspacman --episodes 10 --output DEMO_ROOT --policy CKPT --beta 0.3   # DAgger
+    agc-record --game spaceinvaders --episodes 10 --output DEMO_ROOT --policy CKPT --beta 0.3   # DAgger
 
 Prints one JSON line per finished episode, then a JSON summary line.
 """
@@ -18,6 +18,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from dataset_tools.agc_errors import AgcError
 from dataset_tools.cli_signals import signals_raise_keyboard_interrupt
 
 from .atari_env import DEFAULT_MAX_POOL_FRAMES
@@ -27,10 +28,14 @@ from .recorder import DEFAULT_NOOP_MAX, SUPPORTED_GAMES, RecordingInterrupted, r
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="agc-record",
-        description="Record expert-labelled Ms. Pac-Man episodes in the AGC layout (v2). "
-        "See docs/env_and_expert.md.",
+        description="Record expert-labelled episodes in the AGC layout (v2). See docs/env_and_expert.md "
+        "and docs/games.md.",
     )
-    p.add_argument("--game", default="mspacman", choices=SUPPORTED_GAMES, help="AGC game folder name")
+    p.add_argument(
+        "--game",
+        default="mspacman",
+        help=f"AGC game folder name, one with an expert: {', '.join(SUPPORTED_GAMES)} (default mspacman)",
+    )
     p.add_argument("--episodes", type=int, default=10, help="episodes to record (default 10)")
     p.add_argument("--output", required=True, type=Path, help="AGC root to write (created if missing)")
     p.add_argument("--seed", type=int, default=0, help="episode e uses seed SEED + e (default 0)")
@@ -116,7 +121,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 130
-    except (ValueError, FileExistsError) as e:
+    except (ValueError, FileExistsError, AgcError) as e:
         print(f"agc-record: error: {e}", file=sys.stderr)
         return 2
     for s in episodes:

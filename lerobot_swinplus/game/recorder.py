@@ -1,23 +1,28 @@
-"""`agc-record`: record expert Ms. Pac-Man demonstrations in the AGC layout (v2 dialect).
+"""`agc-record`: record expert demonstrations in the AGC layout (v2 dialect).
 
     agc-record --game mspacman --episodes 10 --output DEMO_ROOT [--seed 0] [--noise 0.1] [--workers 2]
-    agc-record --game mspacman --episodes 10 --output DEMO_ROOT --policy CKPT --beta 0.3   # DAgger
+    agc-record --game spaceinvaders --episodes 10 --output DEMO_ROOT --policy CKPT --beta 0.3   # DAgger
 
-writes `DEMO_ROOT/trajectories/mspacman/<id>.txt` and `DEMO_ROOT/screens/mspacman/<id>/<k>.png`, which
-`agc-to-lerobot DEMO_ROOT --game mspacman --fps 15 ...` reads unchanged (15 = 60 Hz / frame skip).
+writes `DEMO_ROOT/trajectories/<game>/<id>.txt` and `DEMO_ROOT/screens/<game>/<id>/<k>.png`, which
+`agc-to-lerobot DEMO_ROOT --game <game>` reads unchanged (one row per decision, 15 fps). The games are
+those with an expert (`expert.EXPERT_GAMES`): Ms. Pac-Man's maze planner, and the reward look-ahead of
+Space Invaders, Q*bert and Video Pinball. Montezuma's Revenge has none.
 
 One row and one screen per decision: screen k is the state visited before decision k, and row k's
-action is the **expert's label** for that state (an ALE id: 2 UP, 3 RIGHT, 4 LEFT, 5 DOWN), a fresh
-planner decision whoever pressed the button. On a frozen board (the intro, a death animation, the
-pause after a ghost is eaten), where no action changes the game, the row holds NOOP, which the
-converter drops and counts: only decisions that matter become training frames. Row k's reward is what
-decision k-1 earned, its score the running total, as in AGC. A last row holds the final screen, reward,
-terminal flag (1 at game over, 0 when `--max-steps` cut it) and NOOP: the rewards add up to the score.
+action is the **expert's label** for that state (the ALE id of a class of the game's dataset action
+set, `agc_games.default_actions`), a fresh expert decision whoever pressed the button. On a frozen
+board (an intro, a death animation, a jump in flight), where no press changes the game, the row holds
+NOOP and the actors file marks it frozen: the converter drops it, so only decisions that matter
+become training frames (in Ms. Pac-Man, whose classes have no NOOP, the press alone drops it too).
+Row k's reward is what decision k-1 earned, its score the running total, as in AGC. A last row holds
+the final screen, reward, terminal flag (1 at game over, 0 when `--max-steps` cut it) and NOOP: the
+rewards add up to the score.
 
 Who pressed: the expert, unless `--policy CKPT --beta B` (DAgger, Ross et al. 2011: the checkpoint's
 choice with probability 1 - B) or `--noise E` (a uniformly random button with probability E,
-DART-style: the states leave the expert's path, the labels stay the expert's). Presses and actors go
-to `DEMO_ROOT/actors/mspacman/<id>.csv` (`frame,actor,action`; replaying them reproduces the screens).
+DART-style: the states leave the expert's path, the labels stay the expert's). Presses, actors and
+the frozen marks go to `DEMO_ROOT/actors/<game>/<id>.csv` (`frame,actor,action,frozen`; replaying the
+presses reproduces the screens).
 
 Episodes play `AtariEnv` under the evaluation protocol (sticky actions 0.25 unless `--sticky`; each
 screen is the env's observation, pooled over `--max-pool-frames`), episode e with seed `--seed + e`,
@@ -41,11 +46,10 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from dataset_tools.agc_games import check_game, default_actions
 from dataset_tools.agc_layout import (
-    AGC_GAMES,
     ALE_ACTION_IDS,
     ALE_ACTION_NAMES,
-    PAPER_ACTIONS,
     AgcRow,
     discard_trajectory,
     existing_ids,
@@ -56,12 +60,11 @@ from dataset_tools.agc_layout import (
 )
 
 from .atari_env import DEFAULT_MAX_POOL_FRAMES
-from .expert.episodes import POLICY, labelled_actor, make_env, run_episode
-from .expert.planner import LookaheadPlanner
+from .expert.episodes import EXPERT_GAMES, POLICY, labelled_actor, make_env, make_expert, run_episode
 from .play import PolicyPlayer
 from .worker_pool import worker_pool
 
-SUPPORTED_GAMES = ("mspacman",)
+SUPPORTED_GAMES = EXPERT_GAMES
 SUMMARY_FILE = "agc_record.jsonl"
 NOOP = ALE_ACTION_IDS["NOOP"]
 DEFAULT_NOOP_MAX = 30
@@ -92,8 +95,12 @@ class RecordSettings:
     beta: float = 1.0
 
     def validate(self) -> None:
+        check_game(self.game)
         if self.game not in SUPPORTED_GAMES:
-            raise ValueError(f"no expert for game {self.game!r}; supported: {', '.join(SUPPORTED_GAMES)}")
+            raise ValueError(
+                f"no expert plays {self.game!r}; agc-record serves {', '.join(SUPPORTED_GAMES)} (Montezuma's "
+                "Revenge trains from an AGC release)"
+            )
         for flag in ("sticky", "noise", "beta"):
             if not 0.0 <= (p := getattr(self, flag)) <= 1.0:
                 raise ValueError(f"--{flag} must be in [0, 1], got {p}")
@@ -157,20 +164,22 @@ class Recorder:
     def __init__(self, settings: RecordSettings) -> None:
         self.settings = settings
         self.env = make_env(
-            task=f"{AGC_GAMES[settings.game]}-v5",
+            settings.game,
             frameskip=settings.frame_skip,
             repeat_action_probability=settings.sticky,
             max_pool_frames=settings.max_pool_frames,
             render_mode="rgb_array",
         )
-        self.planner = LookaheadPlanner(frameskip=settings.frame_skip)
+        self.planner = make_expert(settings.game, frameskip=settings.frame_skip)
+        # The ALE id of each class the expert labels with.
+        self.label_ids = [ALE_ACTION_IDS[name] for name in default_actions(settings.game)]
         self.player = None
         if settings.policy is not None:
             self.player = PolicyPlayer(settings.policy)
-            if tuple(self.player.action_names) != PAPER_ACTIONS:
+            if tuple(self.player.action_names) != default_actions(settings.game):
                 raise ValueError(
-                    f"--policy {settings.policy} presses {self.player.action_names}; the expert labels "
-                    f"{list(PAPER_ACTIONS)}"
+                    f"--policy {settings.policy} presses {self.player.action_names}; {settings.game}'s "
+                    f"expert labels {list(default_actions(settings.game))}"
                 )
 
     def close(self) -> None:
@@ -193,7 +202,7 @@ class Recorder:
         actor = labelled_actor(self.planner, seed, other=self.player, beta=s.beta, noise=s.noise)
         noop = noop_frames_for(seed, s.noop_max, s.noop_phases)
         rows: list[AgcRow] = []
-        pressed: list[tuple[int, str, int]] = []
+        pressed: list[tuple[int, str, int, bool]] = []
         frozen_flags: list[int | None] = []
         score, reward_in, terminal = 0, 0, False
         agreed = labelled = 0  # the policy's presses on labelled states, and those equal to the label
@@ -210,11 +219,11 @@ class Recorder:
             for d in run_episode(self.env, actor, seed, s.max_steps, noop_frames=noop):
                 k = len(rows)
                 write_screen(sdir / f"{k}.png", d.screen)
-                # A frozen board (no label) is written as NOOP, which the converter drops.
-                label = NOOP if d.label is None else ALE_ACTION_IDS[PAPER_ACTIONS[d.label]]
+                # A frozen board (no label) is written as NOOP and marked frozen: the converter drops it.
+                label = NOOP if d.label is None else self.label_ids[d.label]
                 # Row k: the state seen at decision k, the expert's label, what decision k-1 earned.
                 rows.append(AgcRow(frame=k, reward=reward_in, score=score, terminal=False, action=label))
-                pressed.append((k, d.actor, d.ale_action))
+                pressed.append((k, d.actor, d.ale_action, d.label is None))
                 frozen_flags.append(d.label)
                 if d.actor == POLICY and d.label is not None:
                     labelled, agreed = labelled + 1, agreed + (d.action == d.label)
@@ -238,16 +247,22 @@ class Recorder:
         finally:
             bar.close()
         labels = [r.action for r in rows[:-1]]
+        frozen = sum(d is None for d in frozen_flags)
         return {
             "traj_id": traj_id,
             "seed": seed,
             "score": score,
             "decisions": len(labels),
             "rows": len(rows),
-            "frozen": sum(d is None for d in frozen_flags),
-            "training_frames": len(labels) - labels.count(NOOP),
-            "labels": {ALE_ACTION_NAMES[a]: n for a, n in sorted(Counter(labels).items())},
-            "actors": dict(sorted(Counter(a for _, a, _ in pressed).items())),
+            "frozen": frozen,
+            "training_frames": len(labels) - frozen,
+            "labels": {
+                ALE_ACTION_NAMES[a]: n
+                for a, n in sorted(
+                    Counter(a for a, f in zip(labels, frozen_flags, strict=True) if f is not None).items()
+                )
+            },
+            "actors": dict(sorted(Counter(a for _, a, _, _ in pressed).items())),
             "noop_frames": noop,
             "noise": s.noise,
             "max_pool_frames": s.max_pool_frames,
@@ -302,7 +317,7 @@ def record(
     """Record `episodes` episodes under `output`; returns one summary dict per episode, in id order.
 
     Args:
-        game: AGC game folder name; only `mspacman` has an expert.
+        game: AGC game folder name, one of `SUPPORTED_GAMES` (those with an expert).
         seed: episode e is played with `reset(seed=seed + e)`.
         frame_skip: emulator frames per decision (ALE v5: 4).
         sticky: ALE repeat_action_probability (v5: 0.25).

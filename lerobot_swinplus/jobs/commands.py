@@ -35,9 +35,13 @@ from .console import shown
 
 logger = logging.getLogger("swinplus")
 
-# The jobs train and play Ms. Pac-Man: the only game with an expert, an env task and cached baselines.
-GAME = "mspacman"
-REPO_ID = "local/mspacman"
+
+def repo_id_of(game: str) -> str:
+    """The dataset repo id a job gives `game`'s datasets (they stay local: `--dataset.root`)."""
+    return f"local/{game}"
+
+
+REPO_ID = repo_id_of("mspacman")
 
 
 def screens(pool: int | None) -> str:
@@ -72,15 +76,15 @@ def spacing_args(agc_release: bool) -> list[str]:
     return ["--fps", str(AGC_FPS // DEFAULT_FRAMESKIP)]
 
 
-def agc_release_problem(root: Path) -> str | None:
+def agc_release_problem(root: Path, game: str = "mspacman") -> str | None:
     """Why `--agc-root root` cannot be trained on (both jobs check it before any work), or None: it
-    must be an AGC release with >= 2 GAME trajectories, since lerobot-train's eval split holds one out."""
+    must be an AGC release with >= 2 `game` trajectories, since lerobot-train's eval split holds one out."""
     try:
-        ids = available_trajectories(root, GAME)
+        ids = available_trajectories(root, game)
     except AgcError as e:
         return f"--agc-root {shown(root)} is not an AGC release: {e}"
     if len(ids) < 2:
-        return f"--agc-root {shown(root)}: {len(ids)} {GAME} trajectory, need >= 2 (one is held out)"
+        return f"--agc-root {shown(root)}: {len(ids)} {game} trajectory, need >= 2 (one is held out)"
     return None
 
 
@@ -292,8 +296,9 @@ def eval_command(
     batch_size: int = 1,
     episode_log_dir: Path | None = None,
     max_pool_frames: int | None = None,
+    task: str = "MsPacman-v5",
 ) -> list[str]:
-    """`lerobot-eval` with the project's game protocol: Ms. Pac-Man through `--env.type=atari`,
+    """`lerobot-eval` with the project's game protocol: the ALE `task` through `--env.type=atari`,
     episode i reset with seed `seed + i` (whatever `batch_size`, lerobot-eval's vector envs), full
     games unless `max_episode_steps`; with `episode_log_dir` the env logs every episode there
     (`envs.episode_log`); `max_pool_frames` overrides the env's screen pooling (`screen_pool`)."""
@@ -306,7 +311,7 @@ def eval_command(
         bin_path("lerobot-eval"),
         f"--policy.path={ckpt}",
         "--env.type=atari",
-        "--env.task=MsPacman-v5",
+        f"--env.task={task}",
         f"--eval.n_episodes={episodes}",
         f"--eval.batch_size={min(batch_size, episodes)}",
         # The games in this process, one after another: lerobot's default, a process per game

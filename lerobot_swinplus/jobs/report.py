@@ -46,7 +46,7 @@ def plot_curves(rows: list[dict[str, float]], path: Path, round_starts: list[flo
     plt.close(fig)
 
 
-def plot_scores(scores: dict[str, list[float]], path: Path) -> None:
+def plot_scores(scores: dict[str, list[float]], path: Path, game: str = "Ms. Pac-Man") -> None:
     """Box plot of per-episode scores, one box per agent, the episodes scattered over it."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 4))
@@ -54,7 +54,7 @@ def plot_scores(scores: dict[str, list[float]], path: Path) -> None:
     for i, vals in enumerate(scores.values(), start=1):
         jitter = np.random.default_rng(i).uniform(-0.1, 0.1, len(vals))
         ax.scatter(np.full(len(vals), i) + jitter, vals, s=8, alpha=0.5)
-    ax.set(ylabel="game score", title="Ms. Pac-Man score per episode (same seeds)")
+    ax.set(ylabel="game score", title=f"{game} score per episode (same seeds)")
     ax.grid(alpha=0.3, axis="y")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -131,11 +131,24 @@ def _life_end_lines(ends: dict[str, Any] | None) -> list[str]:
     if not ends:
         return []
     th = ends["thresholds"]
+    lost = (
+        f"The policy lost {ends['lives_lost']} lives in its {ends['games']} games; "
+        f"{ends['games_to_the_step_limit']} game(s) reached the step limit with lives left."
+    )
+    if th is None:  # ALE's lives alone
+        c = ends["causes"]["life lost"]
+        lived = f"{c['median_lived']:.0f}" if c["median_lived"] is not None else "-"
+        points = f"{c['median_points']:.0f}" if c["median_points"] is not None else "-"
+        return [
+            "## Lives",
+            "",
+            f"{lost} Median decisions lived: {lived}; median points per life: {points}.",
+            "",
+        ]
     lines = [
         "## What ended each life",
         "",
-        f"The policy lost {ends['lives_lost']} lives in its {ends['games']} games; "
-        f"{ends['games_to_the_step_limit']} game(s) reached the step limit with lives left. A ghost takes "
+        f"{lost} A ghost takes "
         "every life; what the player did before the catch (read from the episode logs' RAM, which the "
         f"policy never sees): *stalled* = no points in the {th['stall_decisions']} playable decisions "
         "before it (walking emptied corridors; the frozen pause before a life's first move not counted), "
@@ -242,7 +255,7 @@ def write_report(out: Path, info: dict[str, Any]) -> Path:
         f"- source: {d['source']}",
         f"- expert demonstrations: {d['expert_episodes']} episodes, mean score {d['expert_mean_score']:.0f}, "
         f"{d['expert_decisions']} decisions of which {d['expert_frozen']} on frozen boards "
-        f"(NOOP, dropped by agc-to-lerobot): {d['expert_frames']} training frames; "
+        f"(marked frozen, dropped by agc-to-lerobot): {d['expert_frames']} training frames; "
         f"exploration noise {rec['noise']}",
         f"- episodes differ: the longest common prefix of labelled decisions between two recorded "
         f"episodes is {d['max_common_prefix']}",
@@ -311,7 +324,7 @@ def write_report(out: Path, info: dict[str, Any]) -> Path:
     lines.append("")
     if info.get("watch"):
         lines += _watch_lines(info["watch"])
-    lines += [ANCHORS, ""]
+    lines += [info.get("anchors", ANCHORS), ""]
     path = out / "report.md"
     path.write_text("\n".join(lines))
     (out / "report.json").write_text(json.dumps(info, indent=2))

@@ -82,6 +82,11 @@ class Job:
         return screen_pool(self.args.agc_root, self.recipe.max_pool_frames)
 
     @property
+    def game(self) -> str:
+        """The AGC game the job trains and plays (`--game`)."""
+        return self.args.game
+
+    @property
     def heldout_demos(self) -> Path:
         return self.out / "heldout"
 

@@ -19,10 +19,12 @@ from typing import Any
 
 import numpy as np
 
-from dataset_tools.agc_layout import PAPER_ACTIONS
+from dataset_tools.agc_games import check_game, default_actions
+from dataset_tools.agc_layout import AGC_GAMES
 
 from ..atari_env import AtariEnv
 from .planner import LookaheadPlanner
+from .reward_lookahead import GAME_SETTINGS, RewardLookahead
 
 EXPERT, NOISE, POLICY, RANDOM = "expert", "noise", "policy", "random"
 
@@ -62,15 +64,42 @@ class Decision:
 
 
 Actor = Callable[[AtariEnv, np.ndarray], Choice]
+Expert = LookaheadPlanner | RewardLookahead
+
+# The games an expert plays: Ms. Pac-Man's maze planner and the reward look-ahead's games. Montezuma's
+# Revenge has none (its rewards lie too far apart for a look-ahead): it trains from an AGC release.
+EXPERT_GAMES = ("mspacman", *GAME_SETTINGS)
 
 
-def make_env(**env_kwargs: Any) -> AtariEnv:
-    """An `AtariEnv` for Ms. Pac-Man with the paper's four actions unless told otherwise."""
-    env_kwargs.setdefault("task", "MsPacman-v5")
-    env_kwargs.setdefault("action_names", PAPER_ACTIONS)
-    if tuple(env_kwargs["action_names"]) != PAPER_ACTIONS:
-        raise ValueError(f"the expert presses {PAPER_ACTIONS} only, got {env_kwargs['action_names']}")
+def game_task(game: str) -> str:
+    """The ALE v5 task of an AGC game: `spaceinvaders` -> `SpaceInvaders-v5`."""
+    check_game(game)
+    return f"{AGC_GAMES[game]}-v5"
+
+
+def make_env(game: str = "mspacman", **env_kwargs: Any) -> AtariEnv:
+    """An `AtariEnv` of `game` with its dataset classes (`default_actions`), the ones its expert presses."""
+    env_kwargs.setdefault("task", game_task(game))
+    env_kwargs.setdefault("action_names", default_actions(game))
+    if tuple(env_kwargs["action_names"]) != default_actions(game):
+        raise ValueError(
+            f"{game}'s expert presses {list(default_actions(game))}, got {list(env_kwargs['action_names'])}"
+        )
     return AtariEnv(**env_kwargs)
+
+
+def make_expert(game: str, frameskip: int = 4) -> Expert:
+    """The expert of `game`: Ms. Pac-Man's planner, else the reward look-ahead; ValueError for a game
+    without one, naming those that have one."""
+    check_game(game)
+    if game == "mspacman":
+        return LookaheadPlanner(frameskip=frameskip)
+    if game in GAME_SETTINGS:
+        return RewardLookahead(game, frameskip=frameskip)
+    raise ValueError(
+        f"no expert plays {game} (its rewards lie too far apart for a look-ahead): train it from an AGC "
+        f"release (--agc-root); experts play {', '.join(EXPERT_GAMES)}"
+    )
 
 
 def run_episode(
@@ -108,7 +137,7 @@ def run_episode(
 
 
 def labelled_actor(
-    planner: LookaheadPlanner,
+    planner: Expert,
     seed: int,
     other: Callable[[np.ndarray], int] | None = None,
     beta: float = 1.0,
@@ -141,8 +170,8 @@ def labelled_actor(
     last = [0]
 
     def act(env: AtariEnv, screen: np.ndarray) -> Choice:
-        # The planner reads the maze from the emulator's last frame, not from the (pooled) observation,
-        # so its labels, and the expert's games, do not depend on `max_pool_frames`.
+        # The Ms. Pac-Man planner reads the maze from the emulator's last frame, not from the (pooled)
+        # observation, so its labels, and the expert's games, do not depend on `max_pool_frames`.
         label = planner.choose(env.ale, env.render())
         if other is not None and (other_action := other(screen)) is not None and beta_rng.random() >= beta:
             action, actor = other_action, POLICY
@@ -156,7 +185,7 @@ def labelled_actor(
     return act
 
 
-def expert_actor(planner: LookaheadPlanner, seed: int = 0) -> Actor:
+def expert_actor(planner: Expert, seed: int = 0) -> Actor:
     """The expert alone: presses its own label (`labelled_actor` with `beta=1`, no noise)."""
     return labelled_actor(planner, seed)
 
@@ -191,6 +220,7 @@ def _summarise(decisions: Iterator[Decision], seed: int, n_actions: int) -> dict
 def play_expert_episode(
     seed: int,
     max_episode_steps: int | None = None,
+    game: str = "mspacman",
     **env_kwargs: Any,
 ) -> dict[str, Any]:
     """One expert episode: `{"seed", "score", "length", "terminated", "action_counts", "seconds"}`
@@ -200,10 +230,11 @@ def play_expert_episode(
         seed: `reset(seed=seed)`, as lerobot-eval seeds its episodes (`--seed` + episode index).
         max_episode_steps: cut after this many decisions, like `--env.max_episode_steps` (None: until
             game over or ALE's 108,000-frame cap).
+        game: the AGC game (`EXPERT_GAMES`).
         env_kwargs: `AtariEnv` arguments, e.g. `repeat_action_probability`, `frameskip`.
     """
-    env = make_env(**env_kwargs)
-    planner = LookaheadPlanner(frameskip=env_kwargs.get("frameskip", 4))
+    planner = make_expert(game, frameskip=env_kwargs.get("frameskip", 4))
+    env = make_env(game, **env_kwargs)
     try:
         actor = expert_actor(planner, seed)
         return _summarise(run_episode(env, actor, seed, max_episode_steps), seed, env.action_space.n)
@@ -211,9 +242,12 @@ def play_expert_episode(
         env.close()
 
 
-def play_random_episode(seed: int, max_episode_steps: int | None = None, **env_kwargs: Any) -> dict[str, Any]:
-    """One uniformly random episode over the four actions (seeded by `seed`), same summary as the expert's."""
-    env = make_env(**env_kwargs)
+def play_random_episode(
+    seed: int, max_episode_steps: int | None = None, game: str = "mspacman", **env_kwargs: Any
+) -> dict[str, Any]:
+    """One uniformly random episode over `game`'s dataset classes (seeded by `seed`), same summary as
+    the expert's."""
+    env = make_env(game, **env_kwargs)
     try:
         actor = random_actor(seed)
         return _summarise(run_episode(env, actor, seed, max_episode_steps), seed, env.action_space.n)

@@ -4,6 +4,7 @@ lerobot-eval -> report.
     swinplus-pipeline --output runs/main                  # default recipe, ~17 min on 2 CPU cores
     swinplus-pipeline --output runs/long --scale long     # the longer budget, ~1.5 h (<= 2 h)
     swinplus-pipeline --output runs/paper --scale paper   # Table 3: one frame, 9,216 frames, 100 epochs
+    swinplus-pipeline --output runs/si --game spaceinvaders   # another game (docs/games.md)
     swinplus-pipeline --output runs/agc --agc-root AGC    # the real AGC release instead of recording
     swinplus-pipeline --output runs/main --resume         # continue an interrupted run
 
@@ -46,6 +47,7 @@ from dataset_tools.cli_signals import signals_raise_keyboard_interrupt
 from ...game.atari_env import DEFAULT_FRAMESKIP
 from ..commands import agc_release_problem, resume_command, stop_all
 from ..console import Stage, shown
+from ..games import GAMES, for_game, game_problem
 from ..recipes import SCALES, Recipe, merge_policy_args
 from ..run_folder import STATE_FILE, Job, changed_flags, flag_values
 from .evaluate_stages import evaluate_stage, watch_stage
@@ -60,6 +62,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--output", type=Path, default=Path("runs/main"), help="run folder (refused if not empty)")
     p.add_argument("--scale", choices=sorted(SCALES), default="default", help="the recipe (default: default)")
+    p.add_argument(
+        "--game",
+        default="mspacman",
+        help="the AGC game: mspacman (default), spaceinvaders, qbert, pinball (recorded by their experts) or "
+        "revenge (from --agc-root only); docs/games.md",
+    )
     p.add_argument(
         "--agc-root", type=Path, help="convert this AGC release instead of recording demonstrations"
     )
@@ -131,7 +139,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 
 def recipe_from(args: argparse.Namespace) -> Recipe:
-    recipe = SCALES[args.scale]
+    recipe = for_game(SCALES[args.scale], args.scale, GAMES[args.game])
     overrides = {
         "episodes": args.episodes,
         "epochs": args.epochs,
@@ -189,6 +197,8 @@ def check_args(args: argparse.Namespace) -> None:
         raise _fail(f"--max-pool-frames must be in [1, frameskip={DEFAULT_FRAMESKIP}], got {pool}")
     if args.resume and args.overwrite:
         raise _fail("--resume and --overwrite exclude each other")
+    if problem := game_problem(args.game, bool(args.agc_root)):
+        raise _fail(problem)
     if args.agc_root:
         if args.dagger_rounds:
             raise _fail("--dagger-rounds needs recorded demonstrations, not --agc-root")
@@ -196,7 +206,7 @@ def check_args(args: argparse.Namespace) -> None:
             raise _fail(
                 f"--max-pool-frames {pool}: an AGC release's screens are single frames (--agc-root takes 1)"
             )
-        if problem := agc_release_problem(args.agc_root):
+        if problem := agc_release_problem(args.agc_root, args.game):
             raise _fail(problem)
     out = args.output.resolve()
     if out.exists() and not out.is_dir():

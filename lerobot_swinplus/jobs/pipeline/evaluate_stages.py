@@ -16,6 +16,7 @@ from ...game.baseline_cache import quiet_emulator
 from ...game.episode_log import read_episode_logs
 from ..commands import baseline_scores, eval_command, eval_scores, finish, score_stats, start
 from ..console import Games, Stage, games_progress
+from ..games import GAMES
 from ..report import plot_actions, plot_filmstrip
 from ..run_folder import Job
 
@@ -77,14 +78,19 @@ def evaluate_stage(job: Job, ckpt: Path) -> dict[str, list[float]]:
 
 
 def _baseline_plan(job: Job) -> dict[str, tuple[list[int], dict]]:
-    """Each baseline agent's seeds (the evaluation's; the expert's maybe the first `--expert-episodes`)
-    and game settings (the evaluation's cap on env steps, if any)."""
-    args = job.args
+    """Each baseline agent's seeds (the evaluation's; the expert's maybe the first `--expert-episodes`,
+    else the game's default) and game settings (the game, the evaluation's cap on env steps if any, and
+    for the expert the game's own cap, `games.GameJob.expert_max_steps`, whichever is lower)."""
+    args, facts = job.args, GAMES[job.game]
     seeds = [args.seed + i for i in range(args.eval_episodes)]
+    game = {} if job.game == "mspacman" else {"game": job.game}
     cap = {"max_episode_steps": args.max_episode_steps} if args.max_episode_steps else {}
+    caps = [c for c in (args.max_episode_steps, facts.expert_max_steps) if c]
+    expert_cap = {"max_episode_steps": min(caps)} if caps else {}
+    expert_episodes = args.expert_episodes or facts.expert_episodes
     return {
-        "random": (seeds, cap),
-        "expert": (seeds[: args.expert_episodes] if args.expert_episodes else seeds, cap),
+        "random": (seeds, {**game, **cap}),
+        "expert": (seeds[:expert_episodes] if expert_episodes else seeds, {**game, **expert_cap}),
     }
 
 
@@ -102,6 +108,7 @@ def _play_all(
             args.eval_batch_size,
             episode_log_dir=job.episode_logs("policy"),
             max_pool_frames=job.max_pool_frames,
+            task=GAMES[job.game].task,
         ),
         job.logs / "eval.log",
         # Baselines still to play use the other core; when the cache serves them all, lerobot-eval
@@ -184,5 +191,5 @@ def watch_stage(job: Job, ckpt: Path, scores: dict[str, list[float]]) -> dict:
         "action_names": names,
         "videos": videos,
         "mismatch": ", ".join(f"seed {s}" for s in mismatch),
-        "life_ends": life_ends.summarise(policy),
+        "life_ends": life_ends.summarise(policy, job.game),
     }

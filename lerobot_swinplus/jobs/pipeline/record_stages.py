@@ -13,7 +13,7 @@ from pathlib import Path
 from dataset_tools.agc_layout import discard_trajectory, existing_ids
 
 from ...game.recorder import SUMMARY_FILE
-from ..commands import GAME, REPO_ID, bin_path, dataset_size, finish, run, spacing_args, start
+from ..commands import bin_path, dataset_size, finish, repo_id_of, run, spacing_args, start
 from ..console import Stage, bar_progress
 from ..recipes import Recipe
 from ..run_folder import Job
@@ -39,13 +39,19 @@ ONPOLICY_SEED = 2000
 
 
 def record_command(
-    root: Path, episodes: int, seed: int, recipe: Recipe, *extra: str, progress: bool = True
+    root: Path,
+    episodes: int,
+    seed: int,
+    recipe: Recipe,
+    *extra: str,
+    progress: bool = True,
+    game: str = "mspacman",
 ) -> list[str]:
     cap = ["--max-steps", str(recipe.record_max_steps)] if recipe.record_max_steps else []
     return [
         bin_path("agc-record"),
         "--game",
-        GAME,
+        game,
         "--episodes",
         str(episodes),
         "--output",
@@ -60,10 +66,10 @@ def record_command(
     ]
 
 
-def convert_command(root: Path, dataset: Path, agc_release: bool) -> list[str]:
-    return [bin_path("agc-to-lerobot"), str(root), "--game", GAME, "--output", str(dataset)] + [
+def convert_command(root: Path, dataset: Path, agc_release: bool, game: str = "mspacman") -> list[str]:
+    return [bin_path("agc-to-lerobot"), str(root), "--game", game, "--output", str(dataset)] + [
         "--repo-id",
-        REPO_ID,
+        repo_id_of(game),
         *spacing_args(agc_release),
     ]
 
@@ -100,6 +106,7 @@ def record_stage(job: Job) -> dict:
                 str(rec.noise),
                 *phases,
                 *_pool(job),
+                game=job.game,
             ),
             log,
             threads=1,
@@ -117,6 +124,7 @@ def record_stage(job: Job) -> dict:
                 str(HELDOUT_PHASE),
                 *_pool(job),
                 progress=False,
+                game=job.game,
             ),
             held_log,
             threads=1,
@@ -125,7 +133,7 @@ def record_stage(job: Job) -> dict:
         read_record_summary(finish(held, held_log))
         stage.done(
             f"{summary['episodes']} episodes, expert mean score {summary['mean_score']:.0f}, "
-            f"{summary['training_frames']} training frames ({summary['frozen']} frozen decisions marked NOOP)"
+            f"{summary['training_frames']} training frames ({summary['frozen']} frozen decisions marked)"
         )
     job.timed("record", t0)
     return job.complete("record", summary)
@@ -140,7 +148,7 @@ def convert_stage(job: Job, root: Path, dataset: Path, name: str) -> dict:
     with Stage(
         f"convert {name}", f"agc-to-lerobot {root.name}/ -> {dataset.relative_to(job.out)}/", log
     ) as stage:
-        run(convert_command(root, dataset, bool(job.args.agc_root)), log)
+        run(convert_command(root, dataset, bool(job.args.agc_root), job.game), log)
         size = dataset_size(dataset)
         stage.done(f"{size['frames']} frames in {size['episodes']} episodes")
     job.timed("convert", t0)
@@ -154,14 +162,16 @@ def dagger_stage(job: Job, r: int, ckpt: Path) -> dict:
     rec = job.recipe
     # An interrupted round leaves whole episodes behind (agc-record removes unfinished ones): drop
     # them, so the round records its episodes from the same ids and seeds again.
-    rollback(job.demos, GAME, keep=rec.episodes + (r - 1) * rec.dagger_episodes)
+    rollback(job.demos, job.game, keep=rec.episodes + (r - 1) * rec.dagger_episodes)
     t0 = time.perf_counter()
     log = job.logs / f"dagger_round{r}.log"
     what = (
         f"agc-record --policy <round {r - 1} checkpoint> --beta {DAGGER_BETA}, {rec.dagger_episodes} episodes"
     )
     with Stage(f"dagger round {r}", what, log, bar_progress) as stage:
-        cmd = record_command(job.demos, rec.dagger_episodes, DAGGER_SEED + 100 * r, rec, *_pool(job))
+        cmd = record_command(
+            job.demos, rec.dagger_episodes, DAGGER_SEED + 100 * r, rec, *_pool(job), game=job.game
+        )
         cmd += [
             "--policy",
             str(ckpt),
@@ -197,7 +207,16 @@ def onpolicy_stage(job: Job, ckpt: Path) -> dict | None:
     what = f"agc-record --policy <checkpoint> --beta 0, {episodes} episodes on {seeds}, the expert labelling"
     with Stage("on-policy agreement", what, log, bar_progress) as stage:
         cmd = record_command(
-            root, episodes, ONPOLICY_SEED, job.recipe, *_pool(job), "--policy", str(ckpt), "--beta", "0"
+            root,
+            episodes,
+            ONPOLICY_SEED,
+            job.recipe,
+            *_pool(job),
+            "--policy",
+            str(ckpt),
+            "--beta",
+            "0",
+            game=job.game,
         )
         summary = read_record_summary(run(cmd, log, threads=1))
         summary["seed"] = ONPOLICY_SEED

@@ -11,8 +11,9 @@ from pathlib import Path
 from dataset_tools.agc_layout import existing_ids
 from dataset_tools.agc_overlap import max_common_prefix, repeated_screens
 
-from ..commands import GAME, dataset_size, score_stats, screens
-from ..report import plot_curves, plot_scores, write_report
+from ..commands import dataset_size, score_stats, screens
+from ..games import GAMES
+from ..report import ANCHORS, plot_curves, plot_scores, write_report
 from ..run_folder import Job
 from .record_stages import HELDOUT_PHASE, HELDOUT_SEED
 from .train_stages import split_episodes
@@ -21,7 +22,7 @@ from .train_stages import split_episodes
 def data_facts(job: Job, expert: dict) -> dict:
     """What the report says about the data: sizes, frozen frames, how much episodes repeat."""
     held = dataset_size(job.heldout_dataset)
-    repeated, _ = repeated_screens(job.heldout_demos, job.demos, GAME)
+    repeated, _ = repeated_screens(job.heldout_demos, job.demos, job.game)
     return {
         "source": (
             f"AGC release at {job.args.agc_root}"
@@ -34,7 +35,7 @@ def data_facts(job: Job, expert: dict) -> dict:
         "expert_decisions": expert["decisions"],
         "expert_frozen": expert["frozen"],
         "expert_frames": expert["training_frames"],
-        "max_common_prefix": max_common_prefix(job.demos, GAME, existing_ids(job.demos, GAME)),
+        "max_common_prefix": max_common_prefix(job.demos, job.game, existing_ids(job.demos, job.game)),
         "heldout_frames": held["frames"],
         "heldout_episodes": held["episodes"],
         "heldout_seed": HELDOUT_SEED,
@@ -79,9 +80,11 @@ def report_stage(
     round_starts = [float(sum(r["steps"] for r in job.rounds[:k])) for k in range(1, len(job.rounds))]
     if job.curves:
         plot_curves(job.curves, out / "curves.png", round_starts)
+    facts = GAMES[job.game]
     plot_scores(
         {"swinplus": scores["policy"], "random": scores["random"], "expert": scores["expert"]},
         out / "scores.png",
+        facts.title,
     )
     seeds = [args.seed + i for i in range(args.eval_episodes)]
     info = {
@@ -98,9 +101,11 @@ def report_stage(
         "checkpoint": str(ckpt.relative_to(out)),
         "heldout": heldout,
         "onpolicy": onpolicy,
-        "protocol": "ALE MsPacman-v5 through `lerobot-eval --env.type=atari`: frameskip 4, sticky actions "
+        "protocol": f"ALE {facts.task} through `lerobot-eval --env.type=atari`: frameskip 4, sticky actions "
         f"0.25, {screens(job.max_pool_frames)}, episodes to game over (or the env's max_episode_steps); "
-        f"seeds {seeds[0]}..{seeds[-1]}, one per episode; random and expert agents use the same env and seeds",
+        f"seeds {seeds[0]}..{seeds[-1]}, one per episode; random and expert agents use the same env and seeds"
+        + _expert_cut(job, len(scores["expert"])),
+        "anchors": ANCHORS if job.game == "mspacman" else facts.anchors.line(facts.title),
         "scores": {
             "swinplus": score_stats(scores["policy"]),
             "random": score_stats(scores["random"]),
@@ -113,6 +118,17 @@ def report_stage(
         "curves": job.curves,
     }
     return write_report(out, info)
+
+
+def _expert_cut(job: Job, games: int) -> str:
+    """What the protocol line adds when the expert's baseline games are cut (`GameJob.expert_max_steps`)."""
+    cap = GAMES[job.game].expert_max_steps
+    if cap is None:
+        return ""
+    return (
+        f" (the expert's {games} games cut at {cap} decisions: its look-ahead takes ~40 ms a decision and it "
+        "survives long, so its score is a lower bound of a full game's)"
+    )
 
 
 def score_table(report: str) -> str:

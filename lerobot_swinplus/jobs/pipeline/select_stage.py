@@ -16,6 +16,7 @@ import numpy as np
 
 from ..commands import eval_command, eval_scores, finish, start
 from ..console import Games, Stage, games_progress
+from ..games import GAMES
 from ..run_folder import Job
 
 # Selection games: seeds SELECT_SEED + i. The evaluation plays 1000.., the on-policy stage 2000..,
@@ -58,6 +59,7 @@ def select_stage(job: Job, ckpts: list[Path]) -> dict:
                     args.eval_batch_size,
                     episode_log_dir=games[k],
                     max_pool_frames=job.max_pool_frames,
+                    task=GAMES[job.game].task,
                 ),
                 logs[k],
                 threads=threads,

@@ -16,6 +16,7 @@ from ..commands import (
     checkpoint_of,
     gather,
     parse_train_log,
+    repo_id_of,
     run,
     side_by_side,
     train_command,
@@ -70,6 +71,7 @@ def train_stage(
                 eval_split=eval_split,
                 processes=job.recipe.train_processes,
                 max_pool_frames=job.max_pool_frames,
+                repo_id=repo_id_of(job.game),
             ),
             log,
             threads=threads,
@@ -123,7 +125,7 @@ def _train_time(job: Job, r: int) -> dict:
 def split_episodes(dataset: Path, split: float) -> tuple[list[int], list[int]]:
     """Episode lengths of `dataset` and the episodes lerobot-train holds out for `split`, from one read
     of its metadata."""
-    meta = LeRobotDatasetMetadata(REPO_ID, root=dataset)
+    meta = LeRobotDatasetMetadata(REPO_ID, root=dataset)  # read from `root`: the id is only a name
     return list(meta.episodes["length"]), heldout_episodes(meta, split)
 
 
@@ -179,7 +181,7 @@ def heldout_stage(job: Job, ckpt: Path, split: float) -> dict:
     dataset, share = (job.dataset(0), split) if job.args.agc_root else (job.heldout_dataset, 1.0)
     log, result = job.logs / "heldout.log", job.logs / "heldout.json"
     cmd = [sys.executable, "-m", "lerobot_swinplus.jobs.validation", str(ckpt), f"--dataset.root={dataset}"]
-    cmd += [f"--dataset.repo_id={REPO_ID}", "--eval-split", str(share), "--output", str(result)]
+    cmd += [f"--dataset.repo_id={repo_id_of(job.game)}", "--eval-split", str(share), "--output", str(result)]
     where = "lerobot-train's held-out episodes" if job.args.agc_root else "the held-out expert episode"
     with Stage(
         "held-out accuracy", f"every head of the last checkpoint on {where}", log, bar_progress

@@ -22,8 +22,6 @@ from ...game import life_ends
 from ...game.episode_log import read_episode_logs
 from ...policy.model_card import write_model_card
 from ..commands import (
-    BASELINE_WORKERS,
-    baseline_scores,
     eval_command,
     eval_scores,
     gather,
@@ -35,8 +33,10 @@ from ..commands import (
     train_command,
 )
 from ..console import Stage, bar_progress, shown, train_progress
+from ..games import GAMES
 from ..recipes import playing_policy_args
 from ..run_folder import write_json_atomic
+from .references import reference_scores
 
 logger = logging.getLogger("swinplus-table4")
 
@@ -276,6 +276,7 @@ def train_one(
                 args.max_episode_steps,
                 episode_log_dir=eval_dir / "episodes",
                 max_pool_frames=games_pool(args),
+                task=GAMES[args.game].task,
             ),
             logs / "eval.log",
             threads=1,
@@ -283,7 +284,7 @@ def train_one(
         scores = eval_scores(eval_dir)
         # What ended each life, from the env's own logs of these games: a lever that scores more
         # should say which failure it removed (stalling in emptied corridors, dithering, ...).
-        lives = life_ends.summarise(read_episode_logs(eval_dir / "episodes"))
+        lives = life_ends.summarise(read_episode_logs(eval_dir / "episodes"), args.game)
         stage.done(f"mean score {np.mean(scores):.0f}, best {max(scores):.0f}")
 
     stats = score_stats(scores)
@@ -300,6 +301,7 @@ def train_one(
             "seed": seed,
             "protocol": f"lerobot-eval --env.type=atari, sticky 0.25, seeds {game_seeds[0]}..{game_seeds[-1]}",
         },
+        env_name=f"ALE/{GAMES[args.game].task}",
     )
     cell = {
         "backbone": backbone,
@@ -331,52 +333,6 @@ def repeat_fraction(root: Path, episodes: list[int]) -> float:
     return float(((a[1:] == a[:-1]) & same_ep).sum() / max(same_ep.sum(), 1))
 
 
-def reference_scores(args: argparse.Namespace, game_seeds: list[int]) -> tuple[list[float], list[float]]:
-    """The random agent's and the expert's scores on `game_seeds` (kept in `references.json`, so a
-    resumed run does not play them again)."""
-    path = args.output / "references.json"
-    if args.resume and path.is_file():
-        kept = json.loads(path.read_text())
-        return kept["random"], kept["expert"]
-    expert_scores = reference_expert(args.reference_report, game_seeds)
-    who = "the random agent" + (" and the expert" if expert_scores is None else "")
-    what = (
-        f"{who} on game seeds {game_seeds[0]}..{game_seeds[-1]} (from the baseline cache where it holds them)"
-    )
-    with Stage("reference agents", what) as stage:
-        random_scores = baseline_scores("random", game_seeds, _env_kwargs(args), progress=False)
-        if expert_scores is None:
-            expert_scores = baseline_scores(
-                "expert", game_seeds, _env_kwargs(args), progress=False, workers=BASELINE_WORKERS
-            )
-        stage.done(f"random {np.mean(random_scores):.0f}, expert {np.mean(expert_scores):.0f}")
-    record(args, path.name, {"random": random_scores, "expert": expert_scores})
-    return random_scores, expert_scores
-
-
-def _env_kwargs(args: argparse.Namespace) -> dict:
-    return {"max_episode_steps": args.max_episode_steps} if args.max_episode_steps else {}
-
-
-def reference_expert(report: Path | None, seeds: list[int]) -> list[float] | None:
-    """The expert's scores on `seeds` from a main-job report played with the same protocol.
-
-    Raises:
-        ValueError: the report does not hold the expert's score for every seed (OSError, KeyError or
-            a JSON error if it is not a readable report.json).
-    """
-    if report is None:
-        return None
-    per = json.loads(report.read_text())["per_episode"]
-    by_seed = dict(zip(per["seeds"], per["expert"], strict=False))
-    if not all(s in by_seed for s in seeds):
-        missing = [s for s in seeds if s not in by_seed]
-        raise ValueError(
-            f"no expert score for seed(s) {missing} (it has seeds {min(by_seed)}..{max(by_seed)})"
-        )
-    return [float(by_seed[s]) for s in seeds]
-
-
 def run_cells(
     args: argparse.Namespace,
     jobs: list[tuple[str, int]],
@@ -392,6 +348,6 @@ def run_cells(
     with side_by_side(args.jobs, "cell") as pool:
         futures = [pool.submit(train_one, args, b, s, steps, per_seed[s], dataset) for b, s in jobs]
         # The reference agents play on this thread meanwhile (they are light next to training).
-        random_scores, expert_scores = reference_scores(args, game_seeds)
+        random_scores, expert_scores = reference_scores(args, game_seeds, record)
         cells = gather(futures)
     return cells, random_scores, expert_scores

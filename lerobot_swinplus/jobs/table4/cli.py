@@ -41,10 +41,9 @@ from lerobot.datasets import LeRobotDatasetMetadata
 from dataset_tools.cli_signals import signals_raise_keyboard_interrupt
 
 from ..commands import (
-    GAME,
-    REPO_ID,
     agc_release_problem,
     bin_path,
+    repo_id_of,
     resume_command,
     run,
     score_stats,
@@ -52,6 +51,7 @@ from ..commands import (
     spacing_args,
 )
 from ..console import Stage, shown
+from ..games import GAMES, game_problem
 from ..recipes import SCALES
 from ..run_folder import changed_flags, flag_values
 from ..validation import heldout_episodes
@@ -68,10 +68,10 @@ from .cells import (
     job_order,
     kept_cell_problems,
     record,
-    reference_expert,
     repeat_fraction,
     run_cells,
 )
+from .references import reference_expert
 from .results import render
 
 logger = logging.getLogger("swinplus-table4")
@@ -89,11 +89,16 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--dataset.root", dest="dataset_root", type=Path, default=Path("runs/main/data/round0")
     )
-    parser.add_argument("--dataset.repo_id", dest="repo_id", default=REPO_ID)
+    parser.add_argument("--dataset.repo_id", dest="repo_id", help="default: local/<game>")
+    parser.add_argument(
+        "--game",
+        default="mspacman",
+        help="the AGC game the dataset holds and the checkpoints play (default mspacman; docs/games.md)",
+    )
     parser.add_argument(
         "--agc-root",
         type=Path,
-        help=f"convert this AGC release's {GAME} trajectories (agc-to-lerobot, one frame per 4-frame "
+        help="convert this AGC release's --game trajectories (agc-to-lerobot, one frame per 4-frame "
         "decision) and use them as the dataset",
     )
     parser.add_argument("--output", type=Path, default=Path("runs/table4"))
@@ -204,8 +209,12 @@ def check_inputs(args: argparse.Namespace, backbones: list[str], seeds: list[int
             raise _fail(f"--{name.replace('_', '-')} must be > 0, got {value}")
     if args.resume and args.overwrite:
         raise _fail("--resume and --overwrite exclude each other")
+    # Every table plays the expert beside the checkpoints, so the game needs one, whatever the data.
+    if problem := game_problem(args.game, agc_release=False):
+        raise _fail(problem)
+    args.repo_id = args.repo_id or repo_id_of(args.game)
     if args.agc_root:
-        if problem := agc_release_problem(args.agc_root):
+        if problem := agc_release_problem(args.agc_root, args.game):
             raise _fail(problem)
     elif not (args.dataset_root / "meta" / "info.json").is_file():
         raise _fail(
@@ -231,14 +240,14 @@ def convert_agc(args: argparse.Namespace) -> None:
         return
     shutil.rmtree(args.dataset_root, ignore_errors=True)
     with Stage(
-        "convert", f"agc-to-lerobot {shown(args.agc_root)} ({GAME})", args.output / "convert.log"
+        "convert", f"agc-to-lerobot {shown(args.agc_root)} ({args.game})", args.output / "convert.log"
     ) as stage:
         run(
             [
                 bin_path("agc-to-lerobot"),
                 str(args.agc_root),
                 "--game",
-                GAME,
+                args.game,
                 "--output",
                 str(args.dataset_root),
             ]
@@ -314,7 +323,7 @@ def main(argv: list[str] | None = None) -> None:
         "epochs": steps * args.batch_size / train_frames,
         "seeds": seeds,
         "episodes_per_ckpt": args.eval_episodes,
-        "protocol": "ALE MsPacman-v5 through `lerobot-eval --env.type=atari` (frameskip 4, sticky actions "
+        "protocol": f"ALE {GAMES[args.game].task} through `lerobot-eval --env.type=atari` (frameskip 4, sticky actions "
         f"0.25, {screens(games_pool(args))}, to game over), game seeds {game_seeds[0]}..{game_seeds[-1]} for every backbone and agent"
         + (
             f" (training seed i's checkpoint plays the i-th block of {args.eval_episodes})"

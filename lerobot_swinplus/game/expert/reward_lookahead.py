@@ -1,0 +1,179 @@
+"""A look-ahead expert for games whose rewards can be looked ahead for: Space Invaders, Q*bert and Video
+Pinball (the AGC games other than Ms. Pac-Man, which has its own planner, and Montezuma's Revenge,
+whose rewards are too far apart for any short look-ahead).
+
+Each decision restores the real emulator's state into a private ALE (same ROM, no sticky actions, so
+a rollout is a function of the state) and rolls out every class of the game's action set, holding
+the press for `hold` decisions. A rollout's value is
+
+    sum over its decisions t of DISCOUNT**t * reward_t   -   LIFE_PENALTY  if a life was lost (or the game)
+
+and the label is the press with the highest value. A press whose rollout ends in the same emulator RAM
+with the same value as a press before it in the action set (ALE's order: NOOP, FIRE, then the moves,
+then the moves with FIRE) had that press's effect, and is labelled as that press: at Space Invaders'
+left wall LEFTFIRE is FIRE. (Labelled by the last press instead, the expert held LEFTFIRE at the wall
+for 377 decisions of one recorded episode, and the policy trained on it pressed LEFTFIRE in 60 % of
+its decisions and drifted left.) Other exact ties (no reward and no death in reach, the common case)
+go to the last press when `keep_press` (fewer label changes for the same play), else to a seeded
+random draw. Nothing here reads RAM beyond ALE's `lives()`: the planner knows the game only
+through its score and its lives.
+
+Frozen boards: when one decision of each press leads to the same emulator RAM, no press can change
+the game now (a death animation, a jump in flight, a level change); `choose` returns None there and
+the recorder marks the decision frozen, so the converter drops it.
+
+A rollout that ends on a frozen board is played on with NOOP until the game listens again: a hit in
+Space Invaders freezes the inputs for ~33 decisions before the lives counter drops, so without the
+play-on a rollout sees a death only if it holds its press that long (measured, docs/games.md: holding
+for 40 decisions and no play-on, seeds 0 and 1 scored 2,490 and 2,505 in 1,500 decisions at ~60 ms a
+decision; 24 decisions, 1,460 and 1,420 with a game over at ~1,170; 16 decisions with the play-on,
+1,385 and 1,800, alive at 1,500, at ~43 ms). Holds: 16 decisions in every game.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import ale_py
+import numpy as np
+from ale_py import roms
+
+from dataset_tools.agc_games import default_actions, rom_id
+from dataset_tools.agc_layout import ALE_ACTION_IDS
+
+# Larger than any reward a rollout can collect in these games: a lost life is never traded for points.
+LIFE_PENALTY = 1_000_000.0
+# Per decision: among equal rewards, the sooner one.
+DISCOUNT = 0.98
+# Decisions a frozen rollout end is played on for (longer than any death animation measured), and how
+# often it checks whether the game listens again.
+FROZEN_PLAYOUT = 60
+FROZEN_CHECK_EVERY = 4
+# Random tie-break among exactly equal values: far below every reward (the smallest is 5 points).
+TIE_NOISE = 1e-4
+
+
+@dataclass(frozen=True)
+class LookaheadSettings:
+    """How far one game's rollouts look.
+
+    Attributes:
+        hold: decisions each press is held in its rollout.
+        keep_press: break exact ties towards the last press (else at random).
+    """
+
+    hold: int
+    keep_press: bool = True
+
+
+# Video Pinball breaks ties at random: holding the last press on the plunger screen (no reward within
+# reach for any press) kept NOOP held for 1,500 decisions of seeds 0 and 1, a ball never launched.
+GAME_SETTINGS: dict[str, LookaheadSettings] = {
+    "spaceinvaders": LookaheadSettings(hold=16),
+    "qbert": LookaheadSettings(hold=16),
+    "pinball": LookaheadSettings(hold=16, keep_press=False),
+}
+
+
+class RewardLookahead:
+    """Chooses a class index of `default_actions(game)` from the real emulator's state.
+
+    `same_effect` (`(n_actions,)` int) says, after each planned decision, which press each press was
+    labelled as (module docstring).
+
+    Args:
+        game: an AGC game of `GAME_SETTINGS`.
+        frameskip: emulator frames per decision (must match the real env).
+        seed: seeds the tie-break draws (`reset(seed)` reseeds them per episode).
+    """
+
+    def __init__(self, game: str, frameskip: int = 4, seed: int = 0) -> None:
+        if game not in GAME_SETTINGS:
+            raise ValueError(f"no reward look-ahead for {game!r}; it serves {', '.join(GAME_SETTINGS)}")
+        self.game, self.settings = game, GAME_SETTINGS[game]
+        self.action_names = default_actions(game)
+        self.ale = ale_py.ALEInterface()
+        self.ale.setLoggerMode(ale_py.LoggerMode.Error)
+        # No sticky actions: a rollout must be a function of the restored state only.
+        self.ale.setFloat("repeat_action_probability", 0.0)
+        self.ale.setInt("frame_skip", frameskip)
+        self.ale.setInt("random_seed", 0)
+        self.ale.loadROM(roms.get_rom_path(rom_id(game)))
+        self._actions = [ale_py.Action(ALE_ACTION_IDS[name]) for name in self.action_names]
+        self._discounts = DISCOUNT ** np.arange(self.settings.hold)
+        self.plans = 0  # decisions that ran rollouts, for speed reports
+        self.rollout_decisions = 0  # emulated decisions, for speed reports
+        self.reset(seed)
+
+    def reset(self, seed: int | None = None) -> None:
+        """Start of an episode: forget the last press; reseed the tie-breaks."""
+        self._last = 0
+        self.same_effect = np.arange(len(self._actions))
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+
+    def choose(self, real_ale: ale_py.ALEInterface, screen: np.ndarray | None = None) -> int | None:
+        """The class index to press now, or None when no press can change the game.
+
+        Args:
+            real_ale: the emulator of the game being played (its state is cloned, not changed).
+            screen: unused (the interface of the Ms. Pac-Man planner, which reads the maze from it).
+        """
+        values = self.press_values(real_ale)
+        if values is None:
+            return None
+        if self.settings.keep_press:
+            values[self.same_effect[self._last]] += TIE_NOISE  # wins exact ties, loses to any reward
+        values += TIE_NOISE * self._rng.random(len(values)) / 2
+        values[self.same_effect != np.arange(len(values))] = -np.inf  # a press with another's effect
+        self._last = int(np.argmax(values))
+        return self._last
+
+    def press_values(self, real_ale: ale_py.ALEInterface) -> np.ndarray | None:
+        """`(n_actions,)` float64: each press's rollout value (module docstring), before the
+        tie-breaks; None on a frozen board. Sets `same_effect[k]`: the first press whose rollout
+        ended like press k's (same RAM, same value), k itself if none."""
+        state = real_ale.cloneState()
+        if self._no_press_matters(state):
+            return None
+        lives = real_ale.lives()
+        values, ends = np.zeros(len(self._actions)), {}
+        self.same_effect = np.arange(len(self._actions))
+        for k, action in enumerate(self._actions):
+            values[k] = self._rollout_value(state, action, lives)
+            end = (self.ale.getRAM().tobytes(), values[k])
+            self.same_effect[k] = ends.setdefault(end, k)
+        self.plans += 1
+        return values
+
+    def _no_press_matters(self, state: ale_py.ALEState) -> bool:
+        after = set()
+        for action in self._actions:
+            self.ale.restoreState(state)
+            self.ale.act(action)
+            after.add(self.ale.getRAM().tobytes())
+        self.rollout_decisions += len(self._actions)
+        return len(after) == 1
+
+    def _rollout_value(self, state: ale_py.ALEState, action: ale_py.Action, lives: int) -> float:
+        ale = self.ale
+        ale.restoreState(state)
+        value = 0.0
+        for t in range(self.settings.hold):
+            value += self._discounts[t] * ale.act(action)
+            if self._lost_life(lives):
+                return value - LIFE_PENALTY
+        self.rollout_decisions += self.settings.hold
+        # A rollout that ends where no press matters may be inside a death animation whose lives counter
+        # drops only later (Space Invaders': ~33 decisions): play on until the game listens again.
+        for t in range(FROZEN_PLAYOUT):
+            if t % FROZEN_CHECK_EVERY == 0 and not self._no_press_matters(ale.cloneState()):
+                break
+            ale.act(self._actions[0])
+            self.rollout_decisions += 1
+            if self._lost_life(lives):
+                return value - LIFE_PENALTY
+        return value
+
+    def _lost_life(self, lives: int) -> bool:
+        return self.ale.lives() < lives or self.ale.game_over()

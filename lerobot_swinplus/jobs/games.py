@@ -1,0 +1,97 @@
+"""What the jobs (`swinplus-pipeline --game`, `swinplus-table4 --game`) need to know about each AGC game:
+its ALE task, how its expert's demonstrations fit the budget, and the published scores a report sets
+its own beside (docs/games.md)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+from dataset_tools.agc_layout import AGC_GAMES
+
+from ..game.expert import EXPERT_GAMES, game_task
+from .recipes import Recipe
+
+
+@dataclass(frozen=True)
+class Anchors:
+    """Published scores (docs/games.md): Kanervisto et al. 2020's behaviour cloning on all AGC data, the
+    AGC v2 human mean, and Dopamine's sticky-action DQN and IQN (200 M frames)."""
+
+    bc: float
+    human: float
+    dqn: float
+    iqn: float
+
+    def line(self, title: str) -> str:
+        return (
+            f"Anchors ({title}): behaviour cloning on human AGC data {self.bc:,.1f} (Kanervisto et al. 2020); "
+            f"the AGC human mean {self.human:,.0f}; sticky-action DQN {self.dqn:,.0f}, IQN {self.iqn:,.0f}."
+        )
+
+
+@dataclass(frozen=True)
+class GameJob:
+    """One game's facts for the jobs.
+
+    Attributes:
+        game: the AGC folder name.
+        title: the game's name in reports.
+        anchors: its published scores.
+        episodes: expert episodes the default scale records (None: the scale's).
+        record_max_steps: cap on decisions per recorded episode where the scale has none (None: to game
+            over). The reward look-ahead takes ~40 ms a decision and survives long: Space Invaders'
+            expert was alive after 1,500 decisions on both seeds measured.
+        expert_max_steps: cap on the expert's baseline games (None: full games, like every other agent's).
+        expert_episodes: the expert's baseline games by default (None: every evaluation seed).
+    """
+
+    game: str
+    title: str
+    anchors: Anchors
+    episodes: int | None = None
+    record_max_steps: int | None = None
+    expert_max_steps: int | None = None
+    expert_episodes: int | None = None
+
+    @property
+    def task(self) -> str:
+        """The ALE v5 task lerobot-eval plays (`--env.task`)."""
+        return game_task(self.game)
+
+
+LOOKAHEAD_RECORDING = dict(episodes=12, record_max_steps=1000, expert_max_steps=1000, expert_episodes=10)
+
+GAMES: dict[str, GameJob] = {
+    "mspacman": GameJob("mspacman", "Ms. Pac-Man", Anchors(773.8, 3041, 3402, 5218)),
+    "spaceinvaders": GameJob(
+        "spaceinvaders", "Space Invaders", Anchors(190.4, 635, 1794, 4530), **LOOKAHEAD_RECORDING
+    ),
+    "qbert": GameJob("qbert", "Q*bert", Anchors(374.3, 3440, 10118, 16730), **LOOKAHEAD_RECORDING),
+    "pinball": GameJob(
+        "pinball", "Video Pinball", Anchors(5075.9, 9876, 63406, 415833), **LOOKAHEAD_RECORDING
+    ),
+    "revenge": GameJob("revenge", "Montezuma's Revenge", Anchors(0.0, 946, 0, 500)),
+}
+assert set(GAMES) == set(AGC_GAMES)
+
+
+def for_game(recipe: Recipe, scale: str, facts: GameJob) -> Recipe:
+    """`recipe` (of scale `scale`) fitted to the game: the default scale records the game's number of
+    episodes, and every scale without a cap on recorded decisions takes the game's."""
+    if scale == "default" and facts.episodes is not None:
+        recipe = replace(recipe, episodes=facts.episodes)
+    if recipe.record_max_steps is None and facts.record_max_steps is not None:
+        recipe = replace(recipe, record_max_steps=facts.record_max_steps)
+    return recipe
+
+
+def game_problem(game: str, agc_release: bool) -> str | None:
+    """Why a job cannot run `game`, in one line, or None."""
+    if game not in GAMES:
+        return f"unknown game {game!r}: the AGC games are {', '.join(AGC_GAMES)}"
+    if not agc_release and game not in EXPERT_GAMES:
+        return (
+            f"--game {game}: no expert plays it (its rewards lie too far apart for a look-ahead); "
+            "train it from an AGC release with --agc-root"
+        )
+    return None
