@@ -14,6 +14,7 @@ from stop_fixtures import assert_no_training_left, sigterm_once_training
 
 from lerobot_swinplus.jobs.table4 import cells as table4_cells
 from lerobot_swinplus.jobs.table4 import claims, cli, results
+from lerobot_swinplus.jobs.table4 import references as table4_references
 
 
 def cell(backbone: str, seed: int, acc: float, scores: list[float]) -> dict:
@@ -111,9 +112,9 @@ def test_backbones_that_never_change_score_are_named() -> None:
 def test_expert_reference_taken_from_a_main_job_report(tmp_path: Path) -> None:
     report = tmp_path / "report.json"
     report.write_text(json.dumps({"per_episode": {"seeds": [1000, 1001, 1002], "expert": [5.0, 6.0, 7.0]}}))
-    assert table4_cells.reference_expert(report, [1001, 1002]) == [6.0, 7.0]
+    assert table4_references.reference_expert(report, [1001, 1002]) == [6.0, 7.0]
     with pytest.raises(ValueError, match=r"no expert score for seed\(s\) \[1003\]"):
-        table4_cells.reference_expert(report, [1002, 1003])
+        table4_references.reference_expert(report, [1002, 1003])
 
 
 def results_info(cells: list[dict], random: float = 50.0) -> dict:
