@@ -58,6 +58,15 @@ class GameJob:
         """The ALE v5 task lerobot-eval plays (`--env.task`)."""
         return game_task(self.game)
 
+    def baseline_settings(self, agent: str, max_episode_steps: int | None) -> dict:
+        """A baseline agent's game settings for `baseline_cache`: the game (none for Ms. Pac-Man, the
+        default, so its keys stay those of the shipped table) and the cap on env steps, the expert's
+        also `expert_max_steps`, whichever is lower."""
+        settings = {} if self.game == "mspacman" else {"game": self.game}
+        own = self.expert_max_steps if agent == "expert" else None
+        caps = [c for c in (max_episode_steps, own) if c]
+        return {**settings, "max_episode_steps": min(caps)} if caps else settings
+
 
 LOOKAHEAD_RECORDING = dict(episodes=12, record_max_steps=1000, expert_max_steps=1000, expert_episodes=10)
 

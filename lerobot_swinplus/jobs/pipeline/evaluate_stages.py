@@ -83,14 +83,13 @@ def _baseline_plan(job: Job) -> dict[str, tuple[list[int], dict]]:
     for the expert the game's own cap, `games.GameJob.expert_max_steps`, whichever is lower)."""
     args, facts = job.args, GAMES[job.game]
     seeds = [args.seed + i for i in range(args.eval_episodes)]
-    game = {} if job.game == "mspacman" else {"game": job.game}
-    cap = {"max_episode_steps": args.max_episode_steps} if args.max_episode_steps else {}
-    caps = [c for c in (args.max_episode_steps, facts.expert_max_steps) if c]
-    expert_cap = {"max_episode_steps": min(caps)} if caps else {}
     expert_episodes = args.expert_episodes or facts.expert_episodes
     return {
-        "random": (seeds, {**game, **cap}),
-        "expert": (seeds[:expert_episodes] if expert_episodes else seeds, {**game, **expert_cap}),
+        "random": (seeds, facts.baseline_settings("random", args.max_episode_steps)),
+        "expert": (
+            seeds[:expert_episodes] if expert_episodes else seeds,
+            facts.baseline_settings("expert", args.max_episode_steps),
+        ),
     }
 
 

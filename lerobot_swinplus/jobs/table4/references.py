@@ -30,22 +30,23 @@ def reference_scores(
         f"{who} on game seeds {game_seeds[0]}..{game_seeds[-1]} (from the baseline cache where it holds them)"
     )
     with Stage("reference agents", what) as stage:
-        random_scores = baseline_scores("random", game_seeds, _env_kwargs(args), progress=False)
+        random_scores = baseline_scores(
+            "random",
+            game_seeds,
+            GAMES[args.game].baseline_settings("random", args.max_episode_steps),
+            progress=False,
+        )
         if expert_scores is None:
             expert_scores = baseline_scores(
-                "expert", game_seeds, _env_kwargs(args, expert=True), progress=False, workers=BASELINE_WORKERS
+                "expert",
+                game_seeds,
+                GAMES[args.game].baseline_settings("expert", args.max_episode_steps),
+                progress=False,
+                workers=BASELINE_WORKERS,
             )
         stage.done(f"random {np.mean(random_scores):.0f}, expert {np.mean(expert_scores):.0f}")
     keep(args, path.name, {"random": random_scores, "expert": expert_scores})
     return random_scores, expert_scores
-
-
-def _env_kwargs(args: argparse.Namespace, expert: bool = False) -> dict:
-    """A baseline agent's game settings: the game, and the cap on env steps (the expert's also its
-    game's, `games.GameJob.expert_max_steps`, whichever is lower)."""
-    kwargs = {} if args.game == "mspacman" else {"game": args.game}
-    caps = [c for c in (args.max_episode_steps, GAMES[args.game].expert_max_steps if expert else None) if c]
-    return {**kwargs, "max_episode_steps": min(caps)} if caps else kwargs
 
 
 def reference_expert(report: Path | None, seeds: list[int]) -> list[float] | None:
