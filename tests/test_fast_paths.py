@@ -60,6 +60,19 @@ def test_compiled_step_and_inference_match_eager() -> None:
         )
 
 
+def test_an_epoch_s_last_smaller_batch_runs_eager_instead_of_compiling_again() -> None:
+    """lerobot-train's last batch of an epoch is smaller: the compiled step keeps its one graph, and
+    that batch gets the eager loss."""
+    eager, fast = _pair(compile_model=True)
+    torch._dynamo.reset()
+    torch._dynamo.utils.counters.clear()
+    for b in (8, 5, 8):
+        batch = _batch(b, eager.config)
+        (l0, _), (l1, _) = eager.train().forward(batch), fast.train().forward(batch)
+        torch.testing.assert_close(l1, l0, rtol=1e-5, atol=1e-6)
+    assert torch._dynamo.utils.counters["stats"]["unique_graphs"] == 1
+
+
 def test_bf16_autocast_loss_stays_close_to_fp32() -> None:
     """lerobot's `--policy.use_amp` runs the forward under bf16 autocast; the loss stays within 2 % of
     fp32's, and every gradient is finite (the cross-entropy is taken in fp32)."""

@@ -3,6 +3,7 @@ marks where NOOP is a class, lives from ALE, and `swinplus-pipeline --game space
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import subprocess
@@ -18,9 +19,11 @@ from dataset_tools.agc_parser import read_trajectory
 from lerobot_swinplus.game import baseline_cache, life_ends
 from lerobot_swinplus.game.expert import RewardLookahead, game_task, play_expert_episode, play_random_episode
 from lerobot_swinplus.game.expert.episodes import make_env
+from lerobot_swinplus.game.expert.reward_lookahead import LIFE_PENALTY
 from lerobot_swinplus.game.record_cli import main as record_main
 from lerobot_swinplus.game.recorder import record
-from lerobot_swinplus.jobs.games import GAMES
+from lerobot_swinplus.jobs.games import GAMES, for_game
+from lerobot_swinplus.jobs.recipes import SCALES
 
 BIN = Path(sys.executable).parent
 SI = "spaceinvaders"
@@ -66,6 +69,24 @@ def test_a_press_with_another_press_effect_is_labelled_as_that_press() -> None:
         "RIGHTFIRE": "RIGHTFIRE",
         "LEFTFIRE": "FIRE",
     }
+
+
+def test_q_bert_presses_once_and_waits() -> None:
+    """Q*bert's rollouts press once and then NOOP (a held direction repeats the jump): on the top cube,
+    UP and LEFT jump off the pyramid, and RIGHT and DOWN colour one cube (25 points, discounted); held
+    for the whole look-ahead, they colour two."""
+    env = make_env("qbert")
+    env.reset(seed=0)
+    for _ in range(40):  # the first board where the presses differ
+        env.step(0)
+    once, held = RewardLookahead("qbert"), RewardLookahead("qbert")
+    held.settings = dataclasses.replace(held.settings, press=None)
+    names = default_actions("qbert")
+    pressed = dict(zip(names, once.press_values(env.ale), strict=True))
+    kept = dict(zip(names, held.press_values(env.ale), strict=True))
+    env.close()
+    assert pressed["UP"] == pressed["LEFT"] == kept["UP"] == -LIFE_PENALTY
+    assert 0 < pressed["RIGHT"] == pressed["DOWN"] < 25 < kept["RIGHT"] == kept["DOWN"] < 50
 
 
 @pytest.fixture(scope="module")
@@ -201,3 +222,29 @@ def test_main_job_plays_space_invaders(tmp_path: Path) -> None:
     assert info["watch"]["action_names"] == list(default_actions(SI))
     assert len(info["per_episode"]["random"]) == 2 and len(info["per_episode"]["expert"]) == 2
     assert info["onpolicy"]["policy_labelled"] > 0
+
+
+def test_each_game_fits_the_default_scale_to_its_expert() -> None:
+    """The look-ahead games record capped episodes; Video Pinball's (twice as slow a decision) fewer,
+    shorter ones and fewer on-policy games. Ms. Pac-Man keeps the scale's, and so does every game at the
+    long scale but for the cap."""
+    default, long = SCALES["default"], SCALES["long"]
+    assert for_game(default, "default", GAMES["mspacman"]) == default
+    pinball = for_game(default, "default", GAMES["pinball"])
+    assert (pinball.episodes, pinball.record_max_steps, pinball.onpolicy_episodes) == (8, 600, 4)
+    si = for_game(default, "default", GAMES[SI])
+    assert (si.episodes, si.record_max_steps, si.onpolicy_episodes) == (12, 1000, default.onpolicy_episodes)
+    pinball_long = for_game(long, "long", GAMES["pinball"])
+    assert (pinball_long.episodes, pinball_long.onpolicy_episodes) == (long.episodes, long.onpolicy_episodes)
+
+
+def test_video_pinball_games_are_cut_unless_the_flag_says_otherwise() -> None:
+    """Its policy keeps the ball for thousands of decisions: the job cuts its evaluation games (and the
+    random agent's) at `eval_max_steps` by default; an explicit `--max-episode-steps` wins, and the other
+    games play to game over."""
+    from lerobot_swinplus.jobs.pipeline.cli import parse_args
+
+    assert parse_args(["--game", "pinball"]).max_episode_steps == GAMES["pinball"].eval_max_steps == 4000
+    assert parse_args(["--game", "pinball", "--max-episode-steps", "50"]).max_episode_steps == 50
+    assert parse_args(["--game", SI]).max_episode_steps is None
+    assert parse_args([]).max_episode_steps is None

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
+from dataset_tools.agc_errors import AgcInputError
+from dataset_tools.agc_games import check_game
 from dataset_tools.agc_layout import AGC_GAMES
 
 from ..game.expert import EXPERT_GAMES, game_task
@@ -43,6 +45,9 @@ class GameJob:
             expert was alive after 1,500 decisions on both seeds measured.
         expert_max_steps: cap on the expert's baseline games (None: full games, like every other agent's).
         expert_episodes: the expert's baseline games by default (None: every evaluation seed).
+        onpolicy_episodes: games of the on-policy agreement at the default scale (None: the scale's).
+        eval_max_steps: cap on decisions per evaluation game where `--max-episode-steps` is not given
+            (None: full games). It applies to the policy and the random agent alike.
     """
 
     game: str
@@ -52,6 +57,8 @@ class GameJob:
     record_max_steps: int | None = None
     expert_max_steps: int | None = None
     expert_episodes: int | None = None
+    onpolicy_episodes: int | None = None
+    eval_max_steps: int | None = None
 
     @property
     def task(self) -> str:
@@ -75,9 +82,21 @@ GAMES: dict[str, GameJob] = {
     "spaceinvaders": GameJob(
         "spaceinvaders", "Space Invaders", Anchors(190.4, 635, 1794, 4530), **LOOKAHEAD_RECORDING
     ),
-    "qbert": GameJob("qbert", "Q*bert", Anchors(374.3, 3440, 10118, 16730), **LOOKAHEAD_RECORDING),
+    # Q*bert's expert jumps on most of its decisions, and a jump in flight is a frozen board that only
+    # costs its emulation: twice the episodes fit the recording's minutes and give its frames.
+    "qbert": GameJob(
+        "qbert", "Q*bert", Anchors(374.3, 3440, 10118, 16730), **LOOKAHEAD_RECORDING | {"episodes": 24}
+    ),
+    # Video Pinball's look-ahead takes ~90 ms a decision (nine classes, and a board that always listens),
+    # twice Space Invaders': fewer and shorter recordings, and fewer on-policy games, fit the 25 minutes.
+    # Its policy keeps the ball: none of its 30 evaluation games had ended after 3,983 decisions (the
+    # random agent's last 2,853 on average), and a full game runs to ALE's 27,000: its games are cut.
     "pinball": GameJob(
-        "pinball", "Video Pinball", Anchors(5075.9, 9876, 63406, 415833), **LOOKAHEAD_RECORDING
+        "pinball",
+        "Video Pinball",
+        Anchors(5075.9, 9876, 63406, 415833),
+        **LOOKAHEAD_RECORDING
+        | {"episodes": 8, "record_max_steps": 600, "onpolicy_episodes": 4, "eval_max_steps": 4000},
     ),
     "revenge": GameJob("revenge", "Montezuma's Revenge", Anchors(0.0, 946, 0, 500)),
 }
@@ -86,9 +105,12 @@ assert set(GAMES) == set(AGC_GAMES)
 
 def for_game(recipe: Recipe, scale: str, facts: GameJob) -> Recipe:
     """`recipe` (of scale `scale`) fitted to the game: the default scale records the game's number of
-    episodes, and every scale without a cap on recorded decisions takes the game's."""
+    episodes and plays its on-policy games, and every scale without a cap on recorded decisions takes
+    the game's."""
     if scale == "default" and facts.episodes is not None:
         recipe = replace(recipe, episodes=facts.episodes)
+    if scale == "default" and facts.onpolicy_episodes is not None:
+        recipe = replace(recipe, onpolicy_episodes=facts.onpolicy_episodes)
     if recipe.record_max_steps is None and facts.record_max_steps is not None:
         recipe = replace(recipe, record_max_steps=facts.record_max_steps)
     return recipe
@@ -96,8 +118,10 @@ def for_game(recipe: Recipe, scale: str, facts: GameJob) -> Recipe:
 
 def game_problem(game: str, agc_release: bool) -> str | None:
     """Why a job cannot run `game`, in one line, or None."""
-    if game not in GAMES:
-        return f"unknown game {game!r}: the AGC games are {', '.join(AGC_GAMES)}"
+    try:
+        check_game(game)
+    except AgcInputError as error:
+        return str(error)
     if not agc_release and game not in EXPERT_GAMES:
         return (
             f"--game {game}: no expert plays it (its rewards lie too far apart for a look-ahead); "

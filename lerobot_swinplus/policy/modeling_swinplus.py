@@ -268,7 +268,8 @@ class SwinPlusPolicy(PreTrainedPolicy):
         if self.config.backbone == "dt" and self.training:
             # inputs[1] holds the returns-to-go (B, K); the current step's is the last.
             self.target_return.copy_(torch.maximum(self.target_return, inputs[1][:, -1].detach().max()))
-        per_head, stats = self._compiled_or_eager("head_terms", self.head_terms)(inputs, target)
+        step = self._compiled_or_eager("head_terms", self.head_terms, len(target))
+        per_head, stats = step(inputs, target)
         per_sample = (self.head_weights[:, None] * per_head).sum(0)  # (B,)
         n = len(per_head)
         values = stats.tolist()
@@ -336,17 +337,24 @@ class SwinPlusPolicy(PreTrainedPolicy):
             return None
         return (self._still >= self.config.n_obs_steps).to(frame.device)
 
-    def _compiled_or_eager(self, name: str, fn: Any) -> Any:
+    def _compiled_or_eager(self, name: str, fn: Any, batch_size: int | None = None) -> Any:
         """`fn`, or its `torch.compile` if the config asks for it (`compile_model` for the training
-        step, `compile_inference` for the inference forward), wrapped once at the first call."""
+        step, `compile_inference` for the inference forward), wrapped once at the first call.
+
+        The training step is compiled for the batch size of its first call (`batch_size`), and a
+        batch of another size runs `fn` eager: lerobot-train keeps each epoch's last, smaller batch
+        (`drop_last=False`), and compiling the step for it as well stalled the Q*bert job's training
+        for 82 s at the end of its first epoch (step 269 of 2,300), for one batch per epoch."""
         wanted = self.config.compile_model if name == "head_terms" else self.config.compile_inference
         if not wanted:
             return fn
         if name not in self._compiled:
             # The training step has one batch size; the inference batch shrinks with the memo.
             dynamic = False if name == "head_terms" else None
-            self._compiled[name] = torch.compile(fn, mode=self.config.compile_mode, dynamic=dynamic)
-        return self._compiled[name]
+            compiled = torch.compile(fn, mode=self.config.compile_mode, dynamic=dynamic)
+            self._compiled[name] = (compiled, batch_size)
+        compiled, compiled_size = self._compiled[name]
+        return compiled if batch_size == compiled_size else fn
 
     @torch.no_grad()
     def select_action(self, batch: dict[str, Tensor], **kwargs: Any) -> Tensor:

@@ -44,6 +44,7 @@ from ale_py import roms
 from dataset_tools.agc_layout import ALE_ACTION_IDS, PAPER_ACTIONS
 
 from . import mspacman_ram as ram_map
+from .frozen import no_press_matters
 from .maze import UNREACHABLE, MazeGraph, slot_of
 
 # The look-ahead, measured in full games (docs/env_and_expert.md, "Measurements"). Decisions per rollout
@@ -101,7 +102,6 @@ class LookaheadPlanner:
         self.ale.loadROM(roms.get_rom_path("ms_pacman"))
         self._actions = [ale_py.Action(ALE_ACTION_IDS[name]) for name in PAPER_ACTIONS]
         self.plans = 0  # decisions that ran rollouts, for speed reports
-        self.rollout_decisions = 0  # emulated decisions, for speed reports
         self.reset(seed)
 
     def reset(self, seed: int | None = None) -> None:
@@ -145,7 +145,7 @@ class LookaheadPlanner:
         still = self._previous_moving is None or moving == self._previous_moving
         self._previous_moving = moving
         state = real_ale.cloneState()
-        if still and self._no_action_matters(state):
+        if still and no_press_matters(self.ale, state, self._actions):
             return None
         maze = self._maze_for(screen)
         slot = slot_of(*ram_map.player_xy(ram))
@@ -158,16 +158,6 @@ class LookaheadPlanner:
             values[a] = self._rollout_value(maze, state, a, depth, lives, start_xy)
         self.plans += 1
         return values, heading
-
-    def _no_action_matters(self, state: ale_py.ALEState) -> bool:
-        """Whether one decision of each button leads to the same RAM (inputs are being ignored)."""
-        after = []
-        for action in self._actions:
-            self.ale.restoreState(state)
-            self.ale.act(action)
-            after.append(self.ale.getRAM().tobytes())
-        self.rollout_decisions += len(self._actions)
-        return len(set(after)) == 1
 
     @staticmethod
     def _useful_actions(maze: MazeGraph, slot: int, heading: int, depth: int) -> list[int]:
@@ -227,7 +217,6 @@ class LookaheadPlanner:
             ):
                 died = True
                 break
-        self.rollout_decisions += step + 1
         ram = ale.getRAM()
         stalled = not died and (int(ram[ram_map.PLAYER_X]), int(ram[ram_map.PLAYER_Y])) == start_xy
         return (

@@ -8,7 +8,8 @@ the press for `hold` decisions. A rollout's value is
 
     sum over its decisions t of DISCOUNT**t * reward_t   -   LIFE_PENALTY  if a life was lost (or the game)
 
-and the label is the press with the highest value. A press whose rollout ends in the same emulator RAM
+and the label is the press with the highest value (in Q*bert the press lasts one decision, then NOOP
+holds: `LookaheadSettings.press`). A press whose rollout ends in the same emulator RAM
 with the same value as a press before it in the action set (ALE's order: NOOP, FIRE, then the moves,
 then the moves with FIRE) had that press's effect, and is labelled as that press: at Space Invaders'
 left wall LEFTFIRE is FIRE. (Labelled by the last press instead, the expert held LEFTFIRE at the wall
@@ -41,6 +42,8 @@ from ale_py import roms
 from dataset_tools.agc_games import default_actions, rom_id
 from dataset_tools.agc_layout import ALE_ACTION_IDS
 
+from .frozen import no_press_matters
+
 # Larger than any reward a rollout can collect in these games: a lost life is never traded for points.
 LIFE_PENALTY = 1_000_000.0
 # Per decision: among equal rewards, the sooner one.
@@ -60,17 +63,26 @@ class LookaheadSettings:
     Attributes:
         hold: decisions each press is held in its rollout.
         keep_press: break exact ties towards the last press (else at random).
+        press: decisions of the rollout that press the action before NOOP takes over (None: all
+            `hold`), for a game where a press starts a move that holding repeats (a jump in Q*bert).
     """
 
     hold: int
     keep_press: bool = True
+    press: int | None = None
 
 
 # Video Pinball breaks ties at random: holding the last press on the plunger screen (no reward within
 # reach for any press) kept NOOP held for 1,500 decisions of seeds 0 and 1, a ball never launched.
+# Q*bert presses once and then waits: a held direction repeats its jump, off the pyramid within a few, so
+# every move but NOOP looked deadly and the expert waited (NOOP: 86 % of its training labels, and its
+# policy's presses). Validation seeds 2000-2003, score after 1,000 decisions (docs/games.md):
+# held 550, 1,050, 5,825, 975; held with random ties 1,600, 1,500, 4,175, 650; pressed once 5,375,
+# 2,375, 1,825, 1,775; pressed once with random ties (adopted) 5,450, 4,975 (game over at 934), 4,400
+# (game over at 641), 1,425.
 GAME_SETTINGS: dict[str, LookaheadSettings] = {
     "spaceinvaders": LookaheadSettings(hold=16),
-    "qbert": LookaheadSettings(hold=16),
+    "qbert": LookaheadSettings(hold=16, keep_press=False, press=1),
     "pinball": LookaheadSettings(hold=16, keep_press=False),
 }
 
@@ -102,7 +114,6 @@ class RewardLookahead:
         self._actions = [ale_py.Action(ALE_ACTION_IDS[name]) for name in self.action_names]
         self._discounts = DISCOUNT ** np.arange(self.settings.hold)
         self.plans = 0  # decisions that ran rollouts, for speed reports
-        self.rollout_decisions = 0  # emulated decisions, for speed reports
         self.reset(seed)
 
     def reset(self, seed: int | None = None) -> None:
@@ -134,7 +145,7 @@ class RewardLookahead:
         tie-breaks; None on a frozen board. Sets `same_effect[k]`: the first press whose rollout
         ended like press k's (same RAM, same value), k itself if none."""
         state = real_ale.cloneState()
-        if self._no_press_matters(state):
+        if no_press_matters(self.ale, state, self._actions):
             return None
         lives = real_ale.lives()
         values, ends = np.zeros(len(self._actions)), {}
@@ -146,31 +157,27 @@ class RewardLookahead:
         self.plans += 1
         return values
 
-    def _no_press_matters(self, state: ale_py.ALEState) -> bool:
-        after = set()
-        for action in self._actions:
-            self.ale.restoreState(state)
-            self.ale.act(action)
-            after.add(self.ale.getRAM().tobytes())
-        self.rollout_decisions += len(self._actions)
-        return len(after) == 1
-
     def _rollout_value(self, state: ale_py.ALEState, action: ale_py.Action, lives: int) -> float:
         ale = self.ale
         ale.restoreState(state)
         value = 0.0
+        press = self.settings.hold if self.settings.press is None else self.settings.press
         for t in range(self.settings.hold):
-            value += self._discounts[t] * ale.act(action)
+            value += self._discounts[t] * ale.act(action if t < press else self._actions[0])
             if self._lost_life(lives):
                 return value - LIFE_PENALTY
-        self.rollout_decisions += self.settings.hold
         # A rollout that ends where no press matters may be inside a death animation whose lives counter
         # drops only later (Space Invaders': ~33 decisions): play on until the game listens again.
+        # The test plays a decision of some presses: the rollout goes on from (and ends in) the state
+        # it tested, so that `press_values` compares the rollouts' own ends.
         for t in range(FROZEN_PLAYOUT):
-            if t % FROZEN_CHECK_EVERY == 0 and not self._no_press_matters(ale.cloneState()):
-                break
+            if t % FROZEN_CHECK_EVERY == 0:
+                here = ale.cloneState()
+                listens = not no_press_matters(ale, here, self._actions)
+                ale.restoreState(here)
+                if listens:
+                    break
             ale.act(self._actions[0])
-            self.rollout_decisions += 1
             if self._lost_life(lives):
                 return value - LIFE_PENALTY
         return value

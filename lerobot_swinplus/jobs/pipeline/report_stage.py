@@ -102,7 +102,7 @@ def report_stage(
         "heldout": heldout,
         "onpolicy": onpolicy,
         "protocol": f"ALE {facts.task} through `lerobot-eval --env.type=atari`: frameskip 4, sticky actions "
-        f"0.25, {screens(job.max_pool_frames)}, episodes to game over (or the env's max_episode_steps); "
+        f"0.25, {screens(job.max_pool_frames)}, {_episode_end(args.max_episode_steps)}; "
         f"seeds {seeds[0]}..{seeds[-1]}, one per episode; random and expert agents use the same env and seeds"
         + _expert_cut(job, len(scores["expert"])),
         "anchors": ANCHORS if job.game == "mspacman" else facts.anchors.line(facts.title),
@@ -120,13 +120,19 @@ def report_stage(
     return write_report(out, info)
 
 
+def _episode_end(cap: int | None) -> str:
+    if cap is None:
+        return "episodes to game over"
+    return f"episodes to game over or {cap} decisions, whichever comes first (the policy's and the random agent's)"
+
+
 def _expert_cut(job: Job, games: int) -> str:
     """What the protocol line adds when the expert's baseline games are cut (`GameJob.expert_max_steps`)."""
     cap = GAMES[job.game].expert_max_steps
     if cap is None:
         return ""
     return (
-        f" (the expert's {games} games cut at {cap} decisions: its look-ahead takes ~40 ms a decision and it "
+        f" (the expert's {games} games cut at {cap} decisions: its look-ahead takes 40-90 ms a decision and it "
         "survives long, so its score is a lower bound of a full game's)"
     )
 
