@@ -32,7 +32,7 @@ def test_readme_and_main_job_state_the_reports_scores(report: str) -> None:
     assert f"{lo:,}-{hi:,}" in main_job or f"best {hi:,}" in main_job, f"{report}'s range {lo:,}-{hi:,}"
 
 
-@pytest.mark.parametrize("game", ["spaceinvaders", "qbert"])
+@pytest.mark.parametrize("game", ["spaceinvaders", "qbert", "pinball"])
 def test_games_md_states_each_games_report(game: str) -> None:
     mean, std, lo, hi = report_score(ROOT / "docs" / "games" / f"{game}_report.md")
     games = (ROOT / "docs" / "games.md").read_text()

@@ -32,7 +32,7 @@ SI = "spaceinvaders"
 @pytest.mark.parametrize(("game", "steps"), [("spaceinvaders", 150), ("qbert", 150), ("pinball", 300)])
 def test_the_look_ahead_outscores_a_random_agent(game: str, steps: int) -> None:
     """On the same seed and over the same number of decisions, under the evaluation protocol (seed 0:
-    Space Invaders 110 against 5, Q*bert 150 against 0, Video Pinball 3,004 against 701)."""
+    Space Invaders 110 against 5, Q*bert 625 against 0, Video Pinball 3,103 against 701)."""
     expert = play_expert_episode(0, max_episode_steps=steps, game=game)["score"]
     random = play_random_episode(0, max_episode_steps=steps, game=game)["score"]
     assert expert > 1.5 * random + 50, (expert, random)
@@ -239,9 +239,9 @@ def test_each_game_fits_the_default_scale_to_its_expert() -> None:
 
 
 def test_video_pinball_games_are_cut_unless_the_flag_says_otherwise() -> None:
-    """Its policy keeps the ball for thousands of decisions: the job cuts its evaluation games (and the
-    random agent's) at `eval_max_steps` by default; an explicit `--max-episode-steps` wins, and the other
-    games play to game over."""
+    """A policy that never launches the ball plays until ALE's cap: the job cuts its evaluation games
+    (and the random agent's) at `eval_max_steps` by default; an explicit `--max-episode-steps` wins, and
+    the other games play to game over."""
     from lerobot_swinplus.jobs.pipeline.cli import parse_args
 
     assert parse_args(["--game", "pinball"]).max_episode_steps == GAMES["pinball"].eval_max_steps == 4000

@@ -89,8 +89,9 @@ GAMES: dict[str, GameJob] = {
     ),
     # Video Pinball's look-ahead takes ~90 ms a decision (nine classes, and a board that always listens),
     # twice Space Invaders': fewer and shorter recordings, and fewer on-policy games, fit the 25 minutes.
-    # Its policy keeps the ball: none of its 30 evaluation games had ended after 3,983 decisions (the
-    # random agent's last 2,853 on average), and a full game runs to ALE's 27,000: its games are cut.
+    # A game lasts until ALE's cap (27,000 decisions) if the ball is never launched, as with the first
+    # policy, which pressed NOOP on every decision: the evaluation's games are cut (the random agent's
+    # last 2,853 decisions on average).
     "pinball": GameJob(
         "pinball",
         "Video Pinball",
