@@ -65,6 +65,10 @@ class GameJob:
         """The ALE v5 task lerobot-eval plays (`--env.task`)."""
         return game_task(self.game)
 
+    def eval_steps(self, flag: int | None) -> int | None:
+        """The cap on decisions per evaluation game: `--max-episode-steps` if given, else the game's."""
+        return self.eval_max_steps if flag is None else flag
+
     def baseline_settings(self, agent: str, max_episode_steps: int | None) -> dict:
         """A baseline agent's game settings for `baseline_cache`: the game (none for Ms. Pac-Man, the
         default, so its keys stay those of the shipped table) and the cap on env steps, the expert's

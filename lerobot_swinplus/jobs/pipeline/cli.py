@@ -135,8 +135,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     if bad:
         build_parser().error(f"unrecognized arguments: {' '.join(bad)}")
     args.policy_args = tuple(rest)
-    if args.max_episode_steps is None and args.game in GAMES:
-        args.max_episode_steps = GAMES[args.game].eval_max_steps
+    if args.game in GAMES:
+        args.max_episode_steps = GAMES[args.game].eval_steps(args.max_episode_steps)
     return args
 
 

@@ -213,8 +213,7 @@ def check_inputs(args: argparse.Namespace, backbones: list[str], seeds: list[int
     if problem := game_problem(args.game, agc_release=False):
         raise _fail(problem)
     args.repo_id = args.repo_id or repo_id_of(args.game)
-    if args.max_episode_steps is None:
-        args.max_episode_steps = GAMES[args.game].eval_max_steps
+    args.max_episode_steps = GAMES[args.game].eval_steps(args.max_episode_steps)
     if args.agc_root:
         if problem := agc_release_problem(args.agc_root, args.game):
             raise _fail(problem)
