@@ -19,7 +19,7 @@ from dataset_tools.agc_parser import read_trajectory
 from lerobot_swinplus.game import baseline_cache, life_ends
 from lerobot_swinplus.game.expert import RewardLookahead, game_task, play_expert_episode, play_random_episode
 from lerobot_swinplus.game.expert.episodes import make_env
-from lerobot_swinplus.game.expert.reward_lookahead import LIFE_PENALTY
+from lerobot_swinplus.game.expert.reward_lookahead import LIFE_PENALTY, LookaheadSettings
 from lerobot_swinplus.game.record_cli import main as record_main
 from lerobot_swinplus.game.recorder import record
 from lerobot_swinplus.jobs.games import GAMES, for_game
@@ -32,7 +32,7 @@ SI = "spaceinvaders"
 @pytest.mark.parametrize(("game", "steps"), [("spaceinvaders", 150), ("qbert", 150), ("pinball", 300)])
 def test_the_look_ahead_outscores_a_random_agent(game: str, steps: int) -> None:
     """On the same seed and over the same number of decisions, under the evaluation protocol (seed 0:
-    Space Invaders 110 against 5, Q*bert 625 against 0, Video Pinball 3,103 against 701)."""
+    Space Invaders 110 against 5, Q*bert 625 against 0, Video Pinball 7,103 against 701)."""
     expert = play_expert_episode(0, max_episode_steps=steps, game=game)["score"]
     random = play_random_episode(0, max_episode_steps=steps, game=game)["score"]
     assert expert > 1.5 * random + 50, (expert, random)
@@ -87,6 +87,70 @@ def test_q_bert_presses_once_and_waits() -> None:
     env.close()
     assert pressed["UP"] == pressed["LEFT"] == kept["UP"] == -LIFE_PENALTY
     assert 0 < pressed["RIGHT"] == pressed["DOWN"] < 25 < kept["RIGHT"] == kept["DOWN"] < 50
+
+
+def test_video_pinball_launches_the_ball_with_a_press_pair() -> None:
+    """On the plunger board no press scores within the look-ahead (all tie at 0) and NOOP waits for
+    ever: the expert searches press pairs and plays DOWN (pull the plunger), then a FIRE press (let it
+    go), and the ball scores within the wait horizon."""
+    env = make_env("pinball")
+    env.reset(seed=0)
+    expert = RewardLookahead("pinball")
+    names = default_actions("pinball")
+    assert not expert.press_values(env.ale).any()
+    presses = []
+    for _ in range(2):
+        presses.append(names[expert.choose(env.ale)])
+        env.step(names.index(presses[-1]))
+    score = sum(env.step(0)[1] for _ in range(expert.settings.wait_horizon))
+    assert presses[0] == "DOWN" and "FIRE" in presses[1], presses
+    assert score > 0
+    # Where another press than the pair's first was made (DAgger), the second is not played: plan again.
+    env.reset(seed=0)
+    expert.reset(0)
+    assert names[expert.choose(env.ale)] == "DOWN"
+    env.step(names.index("NOOP"))
+    assert names[expert.choose(env.ale)] == "DOWN"
+    env.close()
+
+
+@pytest.mark.parametrize("stall", [True, False])
+def test_a_tilted_table_lets_the_ball_go(stall: bool) -> None:
+    """Nudged 40 times in a row, Video Pinball's table tilts: the ball scores nothing more, and nudges
+    keep it bouncing. With the stalled-life rule the expert lets it drain (within 100 decisions); with
+    the rule off it keeps the ball for 200 decisions at 0 points."""
+    env = make_env("pinball")
+    env.reset(seed=0)
+    names = default_actions("pinball")
+    for press in ["DOWN", "FIRE"] + ["NOOP"] * 30 + ["UPFIRE"] * 40:
+        env.step(names.index(press))
+    expert = RewardLookahead("pinball")
+    if not stall:
+        expert._stalled = lambda *args: False
+    lives, lost_at, score = env.ale.lives(), None, 0.0
+    for t in range(200 if not stall else 100):
+        label = expert.choose(env.ale)
+        score += env.step(0 if label is None else label)[1]
+        if env.ale.lives() < lives:
+            lost_at = t
+            break
+    env.close()
+    assert score == 0
+    assert (lost_at is not None) == stall, lost_at
+
+
+@pytest.mark.parametrize(
+    ("field", "kwargs"),
+    [
+        ("hold", {"hold": 0}),
+        ("ties", {"ties": "sometimes"}),
+        ("press", {"press": 17}),
+        ("wait_horizon", {"wait_horizon": 16}),
+    ],
+)
+def test_look_ahead_settings_name_the_bad_field(field: str, kwargs: dict) -> None:
+    with pytest.raises(ValueError, match=field):
+        LookaheadSettings(**{"hold": 16, **kwargs})
 
 
 @pytest.fixture(scope="module")
@@ -231,11 +295,28 @@ def test_each_game_fits_the_default_scale_to_its_expert() -> None:
     default, long = SCALES["default"], SCALES["long"]
     assert for_game(default, "default", GAMES["mspacman"]) == default
     pinball = for_game(default, "default", GAMES["pinball"])
-    assert (pinball.episodes, pinball.record_max_steps, pinball.onpolicy_episodes) == (8, 600, 4)
+    assert (pinball.episodes, pinball.record_max_steps, pinball.onpolicy_episodes) == (8, 600, 2)
     si = for_game(default, "default", GAMES[SI])
     assert (si.episodes, si.record_max_steps, si.onpolicy_episodes) == (12, 1000, default.onpolicy_episodes)
+    assert si.policy_args == default.policy_args
     pinball_long = for_game(long, "long", GAMES["pinball"])
     assert (pinball_long.episodes, pinball_long.onpolicy_episodes) == (long.episodes, long.onpolicy_episodes)
+
+
+def test_video_pinball_trains_a_sampling_policy_unless_the_command_line_says_otherwise() -> None:
+    """Video Pinball's jobs add `--policy.action_selection=sample` to the recipe's flags (by argmax its
+    policy held one press on a board that stood still); a `--policy.action_selection` of the command
+    line replaces it, and the other games keep the recipe's flags."""
+    from lerobot_swinplus.jobs.pipeline.cli import parse_args, recipe_from
+
+    flags = recipe_from(parse_args(["--game", "pinball"])).policy_args
+    assert "--policy.action_selection=sample" in flags
+    assert set(SCALES["default"].policy_args) < set(flags)
+    chosen = recipe_from(parse_args(["--game", "pinball", "--policy.action_selection=argmax"])).policy_args
+    assert [f for f in chosen if f.startswith("--policy.action_selection")] == [
+        "--policy.action_selection=argmax"
+    ]
+    assert recipe_from(parse_args(["--game", "qbert"])).policy_args == SCALES["default"].policy_args
 
 
 def test_video_pinball_games_are_cut_unless_the_flag_says_otherwise() -> None:

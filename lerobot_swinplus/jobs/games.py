@@ -11,7 +11,7 @@ from dataset_tools.agc_games import check_game
 from dataset_tools.agc_layout import AGC_GAMES
 
 from ..game.expert import EXPERT_GAMES, game_task
-from .recipes import Recipe
+from .recipes import Recipe, merge_policy_args
 
 
 @dataclass(frozen=True)
@@ -48,6 +48,7 @@ class GameJob:
         onpolicy_episodes: games of the on-policy agreement at the default scale (None: the scale's).
         eval_max_steps: cap on decisions per evaluation game where `--max-episode-steps` is not given
             (None: full games). It applies to the policy and the random agent alike.
+        policy_args: `--policy.*` flags the game's jobs train with, before the command line's.
     """
 
     game: str
@@ -59,6 +60,7 @@ class GameJob:
     expert_episodes: int | None = None
     onpolicy_episodes: int | None = None
     eval_max_steps: int | None = None
+    policy_args: tuple[str, ...] = ()
 
     @property
     def task(self) -> str:
@@ -95,13 +97,17 @@ GAMES: dict[str, GameJob] = {
     # twice Space Invaders': fewer and shorter recordings, and fewer on-policy games, fit the 25 minutes.
     # A game lasts until ALE's cap (27,000 decisions) if the ball is never launched, as with the first
     # policy, which pressed NOOP on every decision: the evaluation's games are cut (the random agent's
-    # last 2,853 decisions on average).
+    # last 2,853 decisions on average). Its policy draws its press from the heads' softmax: by argmax it held
+    # one press on a board that stood still (both flippers up under a cradled ball, or nudges on a tilted
+    # table) until the cut, in 8 of 10 validation games (seeds 2000-2009, one checkpoint: argmax 3,775.2
+    # +- 3,712.4, sampled 9,122.1 +- 8,920.2, paired difference +5,346.9 +- 3,266.0; docs/games.md).
     "pinball": GameJob(
         "pinball",
         "Video Pinball",
         Anchors(5075.9, 9876, 63406, 415833),
         **LOOKAHEAD_RECORDING
-        | {"episodes": 8, "record_max_steps": 600, "onpolicy_episodes": 4, "eval_max_steps": 4000},
+        | {"episodes": 8, "record_max_steps": 600, "onpolicy_episodes": 2, "eval_max_steps": 4000},
+        policy_args=("--policy.action_selection=sample",),
     ),
     "revenge": GameJob("revenge", "Montezuma's Revenge", Anchors(0.0, 946, 0, 500)),
 }
@@ -111,14 +117,15 @@ assert set(GAMES) == set(AGC_GAMES)
 def for_game(recipe: Recipe, scale: str, facts: GameJob) -> Recipe:
     """`recipe` (of scale `scale`) fitted to the game: the default scale records the game's number of
     episodes and plays its on-policy games, and every scale without a cap on recorded decisions takes
-    the game's."""
+    the game's. The game's `policy_args` replace the recipe's flags for the same fields (and the command
+    line's replace both: `pipeline.cli.recipe_from`)."""
     if scale == "default" and facts.episodes is not None:
         recipe = replace(recipe, episodes=facts.episodes)
     if scale == "default" and facts.onpolicy_episodes is not None:
         recipe = replace(recipe, onpolicy_episodes=facts.onpolicy_episodes)
     if recipe.record_max_steps is None and facts.record_max_steps is not None:
         recipe = replace(recipe, record_max_steps=facts.record_max_steps)
-    return recipe
+    return replace(recipe, policy_args=merge_policy_args(recipe.policy_args, facts.policy_args))
 
 
 def game_problem(game: str, agc_release: bool) -> str | None:

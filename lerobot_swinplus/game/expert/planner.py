@@ -101,7 +101,6 @@ class LookaheadPlanner:
         self.ale.setInt("random_seed", 0)
         self.ale.loadROM(roms.get_rom_path("ms_pacman"))
         self._actions = [ale_py.Action(ALE_ACTION_IDS[name]) for name in PAPER_ACTIONS]
-        self.plans = 0  # decisions that ran rollouts, for speed reports
         self.reset(seed)
 
     def reset(self, seed: int | None = None) -> None:
@@ -156,7 +155,6 @@ class LookaheadPlanner:
         values = np.full(len(self._actions), -np.inf)
         for a in self._useful_actions(maze, slot, heading, depth):
             values[a] = self._rollout_value(maze, state, a, depth, lives, start_xy)
-        self.plans += 1
         return values, heading
 
     @staticmethod

@@ -15,9 +15,22 @@ then the moves with FIRE) had that press's effect, and is labelled as that press
 left wall LEFTFIRE is FIRE. (Labelled by the last press instead, the expert held LEFTFIRE at the wall
 for 377 decisions of one recorded episode, and the policy trained on it pressed LEFTFIRE in 60 % of
 its decisions and drifted left.) Other exact ties (no reward and no death in reach, the common case)
-go to the last press when `keep_press` (fewer label changes for the same play), else to a seeded
-random draw. Nothing here reads RAM beyond ALE's `lives()`: the planner knows the game only
-through its score and its lives.
+follow the game's `LookaheadSettings.ties`: the last press (fewer label changes for the same play), a
+seeded random draw, or the first press in ALE's order (NOOP: a board where nothing matters gets one
+label). Nothing here reads RAM beyond ALE's `lives()`: the planner knows the game only through its
+score and its lives.
+
+Waiting boards (`LookaheadSettings.wait_horizon`): where every press ties at zero and NOOP held for
+the longer horizon scores nothing too, the game waits for a sequence of presses (Video Pinball's
+launch: DOWN pulls the plunger, then a FIRE press lets it go). There every pair of presses, each pressed
+once and then NOOP, is rolled out over that horizon; the best pair that scores is played: its first
+press now, its second at the next decision if the first led where the rollout said (after a search
+that finds none, the next `hold` such boards are not searched: the ball rolls where nothing is in
+reach). Stalled lives, in the same games: where no press scores within `hold` and some lose the life,
+but no press that keeps it scores within the longer horizon (pressed once, then NOOP), the life is not
+worth its penalty and every press counts as 0. A tilted Video Pinball table (nudged too often) scores
+nothing more with that ball, and nudges kept it bouncing: 450 decisions at 300 points on seed 2003
+before this rule.
 
 Frozen boards: when one decision of each press leads to the same emulator RAM, no press can change
 the game now (a death animation, a jump in flight, a level change); `choose` returns None there and
@@ -56,24 +69,48 @@ FROZEN_CHECK_EVERY = 4
 TIE_NOISE = 1e-4
 
 
+TIES = ("last", "random", "first")
+
+
 @dataclass(frozen=True)
 class LookaheadSettings:
     """How far one game's rollouts look.
 
     Attributes:
         hold: decisions each press is held in its rollout.
-        keep_press: break exact ties towards the last press (else at random).
+        ties: where exact ties go (module docstring): `last` press, `random`, or the `first` in ALE's
+            order.
         press: decisions of the rollout that press the action before NOOP takes over (None: all
             `hold`), for a game where a press starts a move that holding repeats (a jump in Q*bert).
+        wait_horizon: decisions of a waiting board's pair rollouts and of the stalled-life test (None:
+            neither).
     """
 
     hold: int
-    keep_press: bool = True
+    ties: str = "last"
     press: int | None = None
+    wait_horizon: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.hold < 1:
+            raise ValueError(f"hold must be >= 1, got {self.hold}")
+        if self.ties not in TIES:
+            raise ValueError(f"ties must be one of {TIES}, got {self.ties!r}")
+        if self.press is not None and not 1 <= self.press <= self.hold:
+            raise ValueError(f"press must be in [1, hold={self.hold}], got {self.press}")
+        if self.wait_horizon is not None and self.wait_horizon <= self.hold:
+            raise ValueError(f"wait_horizon must exceed hold={self.hold}, got {self.wait_horizon}")
 
 
-# Video Pinball breaks ties at random: holding the last press on the plunger screen (no reward within
-# reach for any press) kept NOOP held for 1,500 decisions of seeds 0 and 1, a ball never launched.
+# Video Pinball gives ties to the first press (NOOP), so that its labels say where a press matters: broken
+# at random, 78 % of its labels were coin flips among seven classes, and the policy trained on them
+# pressed NOOP everywhere. Its launch is a press pair (DOWN, then a FIRE press) and a tilted table
+# stalls the ball, so it searches waiting boards and lets stalled lives go. Validation seeds
+# 2000-2003, score after 500 decisions (docs/games.md): random ties 13,402, 12,600, 2,703, 7,006;
+# first-press ties with the pair search 8,710, 13,015, 18,304, 300 (tilted at decision ~45 and kept
+# bouncing); with the stalled-life rule too 8,710, 13,015, 18,304, 3,307; the same without nudges
+# (never pressing UPFIRE, RIGHTFIRE, LEFTFIRE) 6,004, 2,308, 3,309, 3,409; stalled lives let go and a
+# pair's second press only where its first led (adopted) 18,907, 13,015, 18,304, 3,307.
 # Q*bert presses once and then waits: a held direction repeats its jump, off the pyramid within a few, so
 # every move but NOOP looked deadly and the expert waited (NOOP: 86 % of its training labels, and its
 # policy's presses). Validation seeds 2000-2003, score after 1,000 decisions (docs/games.md):
@@ -82,8 +119,8 @@ class LookaheadSettings:
 # (game over at 641), 1,425.
 GAME_SETTINGS: dict[str, LookaheadSettings] = {
     "spaceinvaders": LookaheadSettings(hold=16),
-    "qbert": LookaheadSettings(hold=16, keep_press=False, press=1),
-    "pinball": LookaheadSettings(hold=16, keep_press=False),
+    "qbert": LookaheadSettings(hold=16, ties="random", press=1),
+    "pinball": LookaheadSettings(hold=16, ties="first", wait_horizon=60),
 }
 
 
@@ -112,13 +149,16 @@ class RewardLookahead:
         self.ale.setInt("random_seed", 0)
         self.ale.loadROM(roms.get_rom_path(rom_id(game)))
         self._actions = [ale_py.Action(ALE_ACTION_IDS[name]) for name in self.action_names]
-        self._discounts = DISCOUNT ** np.arange(self.settings.hold)
-        self.plans = 0  # decisions that ran rollouts, for speed reports
+        self._discounts = DISCOUNT ** np.arange(max(self.settings.hold, self.settings.wait_horizon or 0))
         self.reset(seed)
 
     def reset(self, seed: int | None = None) -> None:
         """Start of an episode: forget the last press; reseed the tie-breaks."""
         self._last = 0
+        # A waiting board's second press, and the RAM its first press was to lead to: it is played only
+        # there (a sticky first frame, or another agent's press under DAgger, leads elsewhere: plan again).
+        self._next: tuple[int, bytes] | None = None
+        self._skip_search = 0  # decisions left without a pair search, after one that found none
         self.same_effect = np.arange(len(self._actions))
         if seed is not None:
             self._rng = np.random.default_rng(seed)
@@ -130,12 +170,27 @@ class RewardLookahead:
             real_ale: the emulator of the game being played (its state is cloned, not changed).
             screen: unused (the interface of the Ms. Pac-Man planner, which reads the maze from it).
         """
+        if self._next is not None:
+            (second, expected), self._next = self._next, None
+            if real_ale.getRAM().tobytes() == expected:
+                self._last = second
+                return second
         values = self.press_values(real_ale)
         if values is None:
             return None
-        if self.settings.keep_press:
+        if self.settings.wait_horizon and values.max() == 0:
+            if not values.any() and (pair := self._waiting_pair(real_ale)):
+                self._last, second = pair
+                self.ale.restoreState(real_ale.cloneState())
+                self.ale.act(self._actions[self._last])
+                self._next = (second, self.ale.getRAM().tobytes())
+                return self._last
+            if values.min() < 0 and self._stalled(real_ale, values):
+                values[values < 0] = 0.0  # a life that can score nothing is not worth clinging to
+        if self.settings.ties == "last":
             values[self.same_effect[self._last]] += TIE_NOISE  # wins exact ties, loses to any reward
-        values += TIE_NOISE * self._rng.random(len(values)) / 2
+        if self.settings.ties != "first":  # else argmax keeps the first of equal values
+            values += TIE_NOISE * self._rng.random(len(values)) / 2
         values[self.same_effect != np.arange(len(values))] = -np.inf  # a press with another's effect
         self._last = int(np.argmax(values))
         return self._last
@@ -154,18 +209,65 @@ class RewardLookahead:
             values[k] = self._rollout_value(state, action, lives)
             end = (self.ale.getRAM().tobytes(), values[k])
             self.same_effect[k] = ends.setdefault(end, k)
-        self.plans += 1
         return values
 
-    def _rollout_value(self, state: ale_py.ALEState, action: ale_py.Action, lives: int) -> float:
+    def _waiting_pair(self, real_ale: ale_py.ALEInterface) -> tuple[int, int] | None:
+        """On a board where every press ties at zero: None if NOOP held for `wait_horizon` decisions
+        scores (the game moves on by itself) or no pair scores; else the best-valued pair `(first,
+        second)` of class indices, each pressed once and then NOOP (the first such pair in ALE's order
+        among equals). The first press runs over the presses of distinct effect (`same_effect`)."""
+        if self._skip_search:
+            self._skip_search -= 1
+            return None
+        state, lives = real_ale.cloneState(), real_ale.lives()
+        horizon = self.settings.wait_horizon
+        if self._sequence_value(state, [], horizon, lives) != (0.0, False):
+            return None
+        best, pair = 0.0, None
+        for first in np.unique(self.same_effect):
+            for second in range(len(self._actions)):
+                presses = [self._actions[first], self._actions[second]]
+                value, lost = self._sequence_value(state, presses, horizon, lives)
+                if not lost and value > best:
+                    best, pair = value, (int(first), second)
+        if (
+            pair is None
+        ):  # the ball rolls where nothing scores soon: a search per decision would find the same
+            self._skip_search = self.settings.hold
+        return pair
+
+    def _stalled(self, real_ale: ale_py.ALEInterface, values: np.ndarray) -> bool:
+        """Whether no press that keeps the life now (`values` 0) scores within `wait_horizon` when
+        pressed once, then NOOP: the life can only be kept, not played (a tilted Video Pinball table,
+        where the flippers are dead and nudges keep the ball bouncing forever)."""
+        state, lives = real_ale.cloneState(), real_ale.lives()
+        for k in np.flatnonzero(values == 0):
+            value, lost = self._sequence_value(state, [self._actions[k]], self.settings.wait_horizon, lives)
+            if value > 0 and not lost:
+                return False
+        return True
+
+    def _sequence_value(
+        self, state: ale_py.ALEState, presses: list[ale_py.Action], decisions: int, lives: int
+    ) -> tuple[float, bool]:
+        """The discounted reward of `presses` (one decision each), then NOOP, over `decisions` from
+        `state`, and whether a life was lost (the rollout stops there); on `self.ale`, which it leaves
+        where it ended."""
         ale = self.ale
         ale.restoreState(state)
         value = 0.0
-        press = self.settings.hold if self.settings.press is None else self.settings.press
-        for t in range(self.settings.hold):
-            value += self._discounts[t] * ale.act(action if t < press else self._actions[0])
+        for t in range(decisions):
+            value += self._discounts[t] * ale.act(presses[t] if t < len(presses) else self._actions[0])
             if self._lost_life(lives):
-                return value - LIFE_PENALTY
+                return value, True
+        return value, False
+
+    def _rollout_value(self, state: ale_py.ALEState, action: ale_py.Action, lives: int) -> float:
+        ale = self.ale
+        press = self.settings.hold if self.settings.press is None else self.settings.press
+        value, lost = self._sequence_value(state, [action] * press, self.settings.hold, lives)
+        if lost:
+            return value - LIFE_PENALTY
         # A rollout that ends where no press matters may be inside a death animation whose lives counter
         # drops only later (Space Invaders': ~33 decisions): play on until the game listens again.
         # The test plays a decision of some presses: the rollout goes on from (and ends in) the state
