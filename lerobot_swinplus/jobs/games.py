@@ -48,7 +48,8 @@ class GameJob:
         onpolicy_episodes: games of the on-policy agreement at the default scale (None: the scale's).
         eval_max_steps: cap on decisions per evaluation game where `--max-episode-steps` is not given
             (None: full games). It applies to the policy and the random agent alike.
-        policy_args: `--policy.*` flags the game's jobs train with, before the command line's.
+        policy_args: `--policy.*` flags `swinplus-pipeline --game` trains with (merged by `for_game`,
+            before the command line's; Table 4's cells keep their recipe's flags).
     """
 
     game: str
