@@ -1,28 +1,35 @@
-"""Does training wait on data? LeRobot's DataLoader against the training step, in one run.
+"""The loader alone: samples/s per worker core, lerobot's PNG decoding against the screen cache.
 
     HF_HUB_OFFLINE=1 .venv/bin/python bench/bench_loader.py --dataset.root runs/main/data/round0
 
-The loader is built as `lerobot-train` builds it: `LeRobotDataset` with the policy's delta
-timestamps (`dt` loads 4 frames, 4 actions and 35 rewards per sample), shuffled, batch 16, for
-several `num_workers`. The training step is the policy's forward + backward + AdamW on the same
-batch size, with the Preprocessor applied (lerobot-train runs it in the main process after the
-loader). Goal (issue 6): loader samples/s >= 2x training samples/s.
+The loader is built as `lerobot-train` builds it: `LeRobotDataset` with the policy's delta timestamps
+(swinplus: two stacked frames; dt: 4 frames, 4 actions and 35 rewards), `return_uint8=True` as
+lerobot-train's `make_dataset` opens it, shuffled, batch 16, forked workers. The main process only
+takes the batches, so with one worker the figure is that worker core's rate. Paths:
+
+- `pngs`: lerobot's reader with the plugin's one-column reads (`data.column_reads`), each sample
+  decoding its PNGs;
+- `cache`: `SWINPLUS_SCREEN_CACHE=1` (`data.cached_items`), the screens from the memory-mapped
+  cache (built first if missing; its build time and size are printed).
+
+Goal (issue 57): >= 2,000 samples/s per worker core with two stacked frames.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import platform
+import subprocess
 import time
 from pathlib import Path
 
-import numpy as np
 import torch
 from lerobot.datasets import LeRobotDataset, LeRobotDatasetMetadata
 from lerobot.datasets.factory import resolve_delta_timestamps
-from lerobot.policies.factory import make_policy, make_pre_post_processors
 
 from lerobot_swinplus import SwinPlusConfig
+from lerobot_swinplus.data import cached_items, screen_cache
 
 
 def loader_rate(dataset: LeRobotDataset, batch: int, workers: int, batches: int) -> float:
@@ -32,7 +39,7 @@ def loader_rate(dataset: LeRobotDataset, batch: int, workers: int, batches: int)
         shuffle=True,
         num_workers=workers,
         drop_last=True,
-        persistent_workers=False,
+        multiprocessing_context="fork" if workers else None,
         prefetch_factor=2 if workers else None,
     )
     it = iter(loader)
@@ -43,23 +50,12 @@ def loader_rate(dataset: LeRobotDataset, batch: int, workers: int, batches: int)
     return batches * batch / (time.perf_counter() - t)
 
 
-def train_rate(
-    cfg: SwinPlusConfig, meta: LeRobotDatasetMetadata, dataset: LeRobotDataset, batch: int, steps: int
-) -> float:
-    policy = make_policy(cfg, ds_meta=meta).train()
-    pre, _ = make_pre_post_processors(cfg, dataset_stats=meta.stats)
-    opt = torch.optim.AdamW(policy.parameters(), lr=3e-4)
-    raw = next(iter(torch.utils.data.DataLoader(dataset, batch_size=batch, shuffle=True)))
-    times = []
-    for i in range(steps + 2):
-        t = time.perf_counter()
-        loss, _ = policy.forward(pre(dict(raw)))
-        loss.backward()
-        opt.step()
-        opt.zero_grad(set_to_none=True)
-        if i >= 2:
-            times.append(time.perf_counter() - t)
-    return batch / float(np.median(times))
+def cpu_name() -> str:
+    out = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
+    fields = dict(line.split(":", 1) for line in out.splitlines() if ":" in line)
+    flags = fields.get("Flags", "")
+    isa = "AMX" if "amx_bf16" in flags else "AVX-512 BF16" if "avx512_bf16" in flags else "AVX2"
+    return f"{fields.get('Model name', platform.machine()).strip()}, {os.cpu_count()} cores, {isa}"
 
 
 def main() -> None:
@@ -69,26 +65,34 @@ def main() -> None:
     parser.add_argument("--dataset.root", dest="root", type=Path, default=Path("runs/main/data/round0"))
     parser.add_argument("--dataset.repo_id", dest="repo_id", default="local/mspacman")
     parser.add_argument("--batch-size", type=int, default=16)
-    parser.add_argument("--workers", type=int, nargs="+", default=[0, 1, 2])
-    parser.add_argument("--batches", type=int, default=40)
-    parser.add_argument("--steps", type=int, default=8)
+    parser.add_argument("--workers", type=int, nargs="+", default=[0, 1])
+    parser.add_argument("--batches", type=int, default=60)
     parser.add_argument("--backbones", nargs="+", default=["swinplus", "dt"])
     args = parser.parse_args()
     meta = LeRobotDatasetMetadata(args.repo_id, root=args.root)
-    print(f"machine: {platform.machine()}, torch {torch.__version__}; dataset {meta.total_frames} frames")
+    print(f"machine: {cpu_name()}; torch {torch.__version__}; dataset {meta.total_frames} frames")
+    t = time.perf_counter()
+    built = screen_cache.open_cache(args.root, screen_cache.image_keys(args.root)) is None
+    screen_cache.ensure(args.root, screen_cache.image_keys(args.root))
+    size = sum(p.stat().st_size for p in screen_cache.cache_dir(args.root).iterdir())
+    how = f"built in {time.perf_counter() - t:.0f} s" if built else "found"
+    print(
+        f"screen cache: {how}, {size / 1e9:.2f} GB on disk ({size / meta.total_frames / 1e3:.1f} KB a screen)"
+    )
     print()
-    print("| backbone | loader workers | loader samples/s | training samples/s | loader / training |")
-    print("|---|---|---|---|---|")
+    print("| backbone | path | loader workers | samples/s |")
+    print("|---|---|---|---|")
     for backbone in args.backbones:
         cfg = SwinPlusConfig(device="cpu", backbone=backbone)
         cfg.set_dataset_feature_metadata(meta.features)
-        dataset = LeRobotDataset(
-            args.repo_id, root=args.root, delta_timestamps=resolve_delta_timestamps(cfg, meta)
-        )
-        train = train_rate(cfg, meta, dataset, args.batch_size, args.steps)
-        for w in args.workers:
-            rate = loader_rate(dataset, args.batch_size, w, args.batches)
-            print(f"| {backbone} | {w} | {rate:.0f} | {train:.1f} | {rate / train:.1f}x |")
+        delta = resolve_delta_timestamps(cfg, meta)
+        for path in ("pngs", "cache"):
+            os.environ[cached_items.ENV_SWITCH] = "1" if path == "cache" else "0"
+            dataset = LeRobotDataset(args.repo_id, root=args.root, delta_timestamps=delta, return_uint8=True)
+            for w in args.workers:
+                batches = args.batches if path == "cache" or backbone != "dt" else max(2, args.batches // 10)
+                rate = loader_rate(dataset, args.batch_size, w, batches)
+                print(f"| {backbone} | {path} | {w} | {rate:,.0f} |")
 
 
 if __name__ == "__main__":

@@ -13,7 +13,7 @@ differs:
 - `fork` (not in the default `--paths`): forked loader workers (`commands.WORKER_CONTEXT`, what every
   job here asks for) with lerobot's reads (`SWINPLUS_COLUMN_READS=0`): the worker start alone;
 - `reads`: forked workers with the plugin's one-column delta-timestamp reads
-  (`lerobot_swinplus.column_reads`), eager, fp32;
+  (`lerobot_swinplus.data.column_reads`), eager, fp32;
 - `new`: every fast path (`recipes.fast_training_args("cpu")`: column reads, the compiled
   training step, bf16 autocast where the CPU has bf16 hardware). The main job takes the compiled
   step on a CPU without bf16 only for runs long enough to pay for its compilation;
@@ -52,7 +52,7 @@ from pathlib import Path
 
 from bench_lerobot_train import parse_steps
 
-from lerobot_swinplus.column_reads import ENV_SWITCH
+from lerobot_swinplus.data.column_reads import ENV_SWITCH
 from lerobot_swinplus.jobs.commands import WORKER_CONTEXT, stage_env, train_command
 from lerobot_swinplus.jobs.recipes import SCALES, fast_training_args, has_fast_bf16, merge_policy_args
 

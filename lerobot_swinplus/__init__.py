@@ -2,8 +2,8 @@
 
 Importing the package registers the `swinplus` policy config and processor step with lerobot, and
 the `atari` env config (`--env.type=atari`) with its gymnasium ids `gym_atari/<task>`, and gives
-lerobot 0.6's dataset reader one-column delta-timestamp reads (`column_reads`: the same items, a
-fraction of the decoding).
+lerobot 0.6's dataset reader its faster reads (`data`: one-column delta-timestamp reads and, with
+`SWINPLUS_SCREEN_CACHE=1`, screens from a decoded cache; the same items, a fraction of the decoding).
 """
 
 import dataset_tools
@@ -15,7 +15,7 @@ if getattr(dataset_tools, "OWNER", None) != "lerobot_policy_swinplus":
         "separate virtual environment"
     )
 
-from . import column_reads, game  # noqa: F401  (game registers --env.type=atari and gym_atari/<task>)
+from . import data, game  # noqa: F401  (game registers --env.type=atari and gym_atari/<task>)
 from .policy import (
     SwinPlusConfig,
     SwinPlusPolicy,
@@ -23,7 +23,7 @@ from .policy import (
     make_swinplus_pre_post_processors,
 )
 
-column_reads.install()
+data.install()
 
 __all__ = [
     "SwinPlusConfig",

@@ -9,7 +9,7 @@ import torch
 from lerobot.datasets import LeRobotDataset
 from lerobot.datasets.dataset_reader import DatasetReader
 
-from lerobot_swinplus import column_reads
+from lerobot_swinplus.data import column_reads
 
 
 def _items(root: Path, delta: dict[str, list[float]], indices: list[int]) -> list[dict]:

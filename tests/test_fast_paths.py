@@ -116,15 +116,15 @@ def test_unchanged_games_reuse_their_logits_and_only_the_others_run(monkeypatch:
 
 
 def test_main_job_asks_for_bf16_only_on_bf16_hardware(monkeypatch: pytest.MonkeyPatch) -> None:
-    """bf16 autocast and the compiled step where the CPU has AMX or AVX-512 BF16; neither without
-    (emulated bf16 was measured 10x slower than fp32, and the compiled step bought nothing in a whole
-    lerobot-train run on an AVX2 CPU)."""
+    """bf16 autocast where the CPU has AMX or AVX-512 BF16, not without (emulated bf16 was measured
+    10x slower than fp32); never the compiled step, which bought nothing after its compilation on
+    either kind of CPU (docs/performance.md)."""
     for amx, avx512_bf16 in ((False, False), (True, False), (False, True)):
         monkeypatch.setattr(torch.cpu, "_is_amx_tile_supported", lambda v=amx: v, raising=False)
         monkeypatch.setattr(torch.cpu, "_is_avx512_bf16_supported", lambda v=avx512_bf16: v, raising=False)
         args = recipes.fast_training_args("cpu")
         if amx or avx512_bf16:
-            assert args == ("--policy.use_amp=true", "--policy.compile_model=true")
+            assert args == ("--policy.use_amp=true",)
         else:
             assert args == ()
 

@@ -5,8 +5,9 @@ The parts, each importing only the parts before it:
 
     dataset_tools  <-  lerobot_swinplus.policy  <-  lerobot_swinplus.game  <-  lerobot_swinplus.jobs
 
-`lerobot_swinplus/__init__.py` (the plugin's registration: policy, env, column reads) and
-`lerobot_swinplus.column_reads` (a lerobot backport) sit outside the chain.
+`lerobot_swinplus/__init__.py` (the plugin's registration: policy, env, the dataset reads) and
+`lerobot_swinplus.data` (patches of lerobot's dataset reader, which import lerobot only) sit outside
+the chain.
 """
 
 from __future__ import annotations
@@ -76,7 +77,25 @@ def imports(module: str, path: Path) -> list[tuple[ast.AST, str, bool]]:
 
 def test_every_module_belongs_to_a_part() -> None:
     outside = [m for m in modules() if part_of(m) is None]
-    assert sorted(outside) == ["lerobot_swinplus", "lerobot_swinplus.column_reads"]
+    assert sorted(outside) == [
+        "lerobot_swinplus",
+        "lerobot_swinplus.data",
+        "lerobot_swinplus.data.cached_items",
+        "lerobot_swinplus.data.column_reads",
+        "lerobot_swinplus.data.screen_cache",
+    ]
+
+
+def test_the_reader_patches_import_none_of_the_parts() -> None:
+    """`lerobot_swinplus.data` patches lerobot's reader: every part may use it, it uses none of them."""
+    wrong = [
+        f"{path.relative_to(ROOT)}:{node.lineno} imports {name}"
+        for module, path in modules().items()
+        if module.startswith("lerobot_swinplus.data")
+        for node, name, _ in imports(module, path)
+        if not name.startswith("lerobot_swinplus.data")
+    ]
+    assert not wrong, "\n".join(wrong)
 
 
 def test_imports_run_one_way_between_the_parts() -> None:

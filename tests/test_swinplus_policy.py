@@ -274,16 +274,25 @@ def test_cpu_resize_matches_torch_interpolate() -> None:
     torch.testing.assert_close(ours, reference, rtol=0, atol=1e-4)
 
 
-def test_dynamic_objects_equals_subtract_resize_normalise() -> None:
+@pytest.mark.parametrize("n", [6, 32], ids=["inline", "over threads"])
+def test_dynamic_objects_equals_subtract_resize_normalise(n: int) -> None:
     """The preprocessor's one-pass CPU path (normalise at the source size, then resize) equals Eq. 1
-    in the paper's order through `F.interpolate`."""
+    in the paper's order through `F.interpolate`; a training batch's frames, split over threads, give
+    exactly what one thread gives."""
     from lerobot_swinplus.policy.processor_swinplus import dynamic_objects
 
     torch.manual_seed(0)
-    frames, background = torch.rand(6, 3, 210, 160), torch.rand(3, 210, 160)
+    frames, background = torch.rand(n, 3, 210, 160), torch.rand(3, 210, 160)
     mean, std = torch.rand(3) - 0.5, torch.rand(3) + 0.1
     diff = F.interpolate(frames - background, size=(252, 234), mode="bilinear", align_corners=False)
     reference = (diff - mean[:, None, None]) / std[:, None, None]
     ours = dynamic_objects(frames, background, mean, std, (252, 234))
     assert ours.shape == reference.shape and ours.is_contiguous(memory_format=torch.channels_last)
     torch.testing.assert_close(ours, reference, rtol=0, atol=1e-4)  # 3.7e-5 seen
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        inline = dynamic_objects(frames, background, mean, std, (252, 234))
+    finally:
+        torch.set_num_threads(threads)
+    assert torch.equal(ours, inline)

@@ -27,6 +27,7 @@ from dataset_tools.agc_errors import AgcError
 from dataset_tools.agc_layout import AGC_FPS
 from dataset_tools.agc_to_lerobot import available_trajectories
 
+from ..data.cached_items import ENV_SWITCH as SCREEN_CACHE_SWITCH
 from ..game import baseline_cache
 from ..game.atari_env import DEFAULT_FRAMESKIP, DEFAULT_MAX_POOL_FRAMES
 from ..game.baseline_cache import quiet_emulator
@@ -95,7 +96,9 @@ def bin_path(name: str) -> str:
 
 
 def stage_env(threads: int | None = None) -> dict[str, str]:
-    env = {**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled"}
+    """The stages' environment: offline, no wandb, the screen cache on (`data.cached_items`; the
+    convert stage builds it), and `threads` for OpenMP and MKL where given."""
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled", SCREEN_CACHE_SWITCH: "1"}
     if threads:
         env["OMP_NUM_THREADS"] = env["MKL_NUM_THREADS"] = str(threads)
     return env

@@ -30,8 +30,8 @@ class Recipe:
     dagger_steps: int = 1000  # training steps per round
     workers: int = 2  # recording processes
     steps: int | None = None  # round-0 training steps; fixes the budget whatever the frames recorded
-    # `fast_training_args()`: bf16 autocast and the compiled training step where the hardware has bf16.
-    # The same model and updates within rounding; the compilation costs ~80 s per lerobot-train run.
+    # `fast_training_args()`: bf16 autocast where the hardware has bf16 (the same model and updates
+    # within rounding).
     fast_training: bool = True
     # Episodes the last checkpoint plays (seeds ONPOLICY_SEED..) while the expert labels every state it
     # reaches: the on-policy agreement of the report (0: not measured).
@@ -114,11 +114,12 @@ def has_fast_bf16(device: str) -> bool:
 
 def fast_training_args(device: str = "cpu") -> tuple[str, ...]:
     """The policy flags of the fast training path for `device` (docs/performance.md): lerobot's bf16
-    autocast (`--policy.use_amp`) and the compiled step where the hardware has bf16 (the step 1.46x
-    at batch 16 on an AMX CPU); none without: on a 2-core AVX2 CPU a whole lerobot-train run went no
-    faster compiled (64.0 against 66.2 samples/s, the ~80 s compilation on top)."""
+    autocast (`--policy.use_amp`) where the hardware has bf16; none without. Not the compiled step
+    (`--policy.compile_model`) on any CPU measured: on AVX-512 BF16 it stepped no faster (130 against
+    129 samples/s alone, `updt_s` 0.135 against 0.127 s in lerobot-train) after 140-154 s of
+    compilation on a cold cache, and on AVX2 a whole run went no faster (64.0 against 66.2)."""
     if has_fast_bf16(device):
-        return ("--policy.use_amp=true", "--policy.compile_model=true")
+        return ("--policy.use_amp=true",)
     return ()
 
 
@@ -197,7 +198,7 @@ SCALES = {
         dagger_episodes=1,
         dagger_steps=3,
         workers=1,
-        fast_training=False,  # a few steps: compiling would cost more than it saves
+        fast_training=False,  # fp32 on every host: the tests train the same numbers everywhere
         onpolicy_episodes=1,
     ),
 }

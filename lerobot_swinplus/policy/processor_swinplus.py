@@ -20,6 +20,8 @@ the transform used in training.
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -92,10 +94,36 @@ def _cv2_resize_channels_last(x: Tensor, size: tuple[int, int]) -> Tensor:
     30 games, and the patch conv reads either layout; docs/performance.md)."""
     src = x.contiguous().numpy()
     dst = np.empty((src.shape[0], size[0], size[1], src.shape[3]), np.float32)
-    for frame, out in zip(src, dst, strict=True):
+
+    def resize(i: int) -> None:
         # OpenCV drops a single channel axis on return, but writes in place whatever the channels.
-        cv2.resize(frame, (size[1], size[0]), dst=out, interpolation=cv2.INTER_LINEAR)
+        cv2.resize(src[i], (size[1], size[0]), dst=dst[i], interpolation=cv2.INTER_LINEAR)
+
+    _over_frames(len(src), resize)
     return torch.from_numpy(dst).permute(0, 3, 1, 2)
+
+
+def _over_frames(n: int, work: Callable[[int], None]) -> None:
+    """`work(i)` for each of `n` frames, split over `torch.get_num_threads()` threads (NumPy and
+    OpenCV release the GIL) where there are a few frames per thread. Threads rather than one
+    whole-batch torch op: a strided permute of a training batch took 5 of the step's 17 ms, and
+    OpenMP's threads, still spinning after a torch op, slowed OpenCV's resize beside them."""
+    threads = min(torch.get_num_threads(), n // 4)
+    if threads <= 1:
+        for i in range(n):
+            work(i)
+        return
+
+    def share(first: int) -> None:
+        for i in range(first, n, threads):
+            work(i)
+
+    if threads not in _POOLS:
+        _POOLS[threads] = ThreadPoolExecutor(threads, thread_name_prefix="swinplus-preprocess")
+    list(_POOLS[threads].map(share, range(threads)))
+
+
+_POOLS: dict[int, ThreadPoolExecutor] = {}
 
 
 def dynamic_objects(
@@ -106,20 +134,31 @@ def dynamic_objects(
 
     The resize is linear and its weights sum to one, so the subtraction and the per-channel affine map
     are applied first, in one pass at the source size (fewer pixels than the model input), straight
-    into the channels-last layout OpenCV reads: 1.2x faster than subtract -> resize -> normalise on
+    before OpenCV's resize: 1.2x faster than subtract -> resize -> normalise on
     a training batch (docs/performance.md), and equal to it within float rounding.
     """
-    scale = std.reciprocal()
-    offset = (background + mean[:, None, None]) * scale[:, None, None]  # (3, H, W)
     if frames.device.type != "cpu" or frames.requires_grad or frames.shape[-2:] == size:
+        scale = std.reciprocal()
+        offset = (background + mean[:, None, None]) * scale[:, None, None]  # (3, H, W)
         out = frames * scale[:, None, None] - offset
         return (
             out if out.shape[-2:] == size else F.interpolate(out, size, mode="bilinear", align_corners=False)
         )
-    src = torch.empty(frames.shape[0], *frames.shape[2:], frames.shape[1])  # (N, H, W, 3)
-    torch.mul(frames.permute(0, 2, 3, 1), scale, out=src)
-    src.sub_(offset.permute(1, 2, 0))
-    return _cv2_resize_channels_last(src, size)
+    # The per-frame work in NumPy and OpenCV on our own threads, and no torch op just before them:
+    # OpenMP's threads, spinning after one, slowed the resizes beside them 2x.
+    src = frames.contiguous().numpy()  # (N, 3, H, W)
+    planes_scale = 1.0 / std.numpy()[:, None, None]
+    planes_offset = (background.numpy() + mean.numpy()[:, None, None]) * planes_scale
+    dst = np.empty((src.shape[0], size[0], size[1], src.shape[1]), np.float32)
+
+    def one(i: int) -> None:
+        planes = src[i] * planes_scale
+        planes -= planes_offset
+        # The planes interleaved frame by frame, into the (H, W, 3) layout OpenCV reads.
+        cv2.resize(cv2.merge(list(planes)), (size[1], size[0]), dst=dst[i], interpolation=cv2.INTER_LINEAR)
+
+    _over_frames(len(src), one)
+    return torch.from_numpy(dst).permute(0, 3, 1, 2)  # channels-last, as `_cv2_resize_channels_last`
 
 
 @ProcessorStepRegistry.register(name="swinplus_preprocessor")

@@ -12,6 +12,7 @@ from pathlib import Path
 
 from dataset_tools.agc_layout import discard_trajectory, existing_ids
 
+from ...data import screen_cache
 from ...game.recorder import SUMMARY_FILE
 from ..commands import bin_path, dataset_size, finish, repo_id_of, run, spacing_args, start
 from ..console import Stage, bar_progress
@@ -150,7 +151,12 @@ def convert_stage(job: Job, root: Path, dataset: Path, name: str) -> dict:
     ) as stage:
         run(convert_command(root, dataset, bool(job.args.agc_root), job.game), log)
         size = dataset_size(dataset)
-        stage.done(f"{size['frames']} frames in {size['episodes']} episodes")
+        # Decoded once here, so that every lerobot-train on it reads its screens from the cache
+        # (`stage_env` turns it on) instead of decoding PNGs beside the training step.
+        t1 = time.perf_counter()
+        cached = screen_cache.ensure(dataset, screen_cache.image_keys(dataset)) is not None
+        note = f", screens cached in {time.perf_counter() - t1:.0f} s" if cached else ""
+        stage.done(f"{size['frames']} frames in {size['episodes']} episodes{note}")
     job.timed("convert", t0)
     return job.complete(f"convert_{name}", size)
 

@@ -62,8 +62,8 @@ def train_stage(
                 job.args.train_seed + r + (candidate or 0),
                 log_freq,
                 # The fast path for this machine's CPU, under the recipe's and the user's flags; not for
-                # candidates: two runs compiling side by side wait ~190 s for the compiler, which takes
-                # back what their faster steps save over 2,300 steps (docs/performance.md).
+                # candidates, which were measured only against the fast path that also compiled (two runs
+                # compiling side by side waited ~190 s); bf16 alone there is unmeasured.
                 merge_policy_args(fast_training_args("cpu"), job.recipe.policy_args)
                 if job.recipe.fast_training and candidate is None
                 else job.recipe.policy_args,
