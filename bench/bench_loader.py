@@ -83,7 +83,9 @@ def main() -> None:
     print("| backbone | path | loader workers | samples/s |")
     print("|---|---|---|---|")
     for backbone in args.backbones:
-        cfg = SwinPlusConfig(device="cpu", backbone=backbone)
+        # The default job's two stacked frames for the image backbones; dt reads its own context.
+        frames = {} if backbone == "dt" else {"n_obs_steps": 2}
+        cfg = SwinPlusConfig(device="cpu", backbone=backbone, **frames)
         cfg.set_dataset_feature_metadata(meta.features)
         delta = resolve_delta_timestamps(cfg, meta)
         for path in ("pngs", "cache"):

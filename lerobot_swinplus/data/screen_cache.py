@@ -116,10 +116,10 @@ def open_cache(root: Path, keys: list[str]) -> dict[str, KeyScreens] | None:
     return out
 
 
-def ensure(root: Path, keys: list[str]) -> dict[str, KeyScreens] | None:
-    """The cache of `keys` for `root`, built first if missing or stale; None (with a warning) where it
-    cannot be built: a screen that is not (H, W, 3) as info.json says, `index` values that are not
-    0..frames-1, or too little disk space."""
+def ensure(root: Path, keys: list[str], progress: bool = True) -> dict[str, KeyScreens] | None:
+    """The cache of `keys` for `root`, built first if missing or stale (with a progress bar unless
+    `progress` is False); None (with a warning) where it cannot be built: a screen that is not
+    (H, W, 3) as info.json says, `index` values that are not 0..frames-1, or too little disk space."""
     root = Path(root)
     if (found := open_cache(root, keys)) is not None:
         return found
@@ -127,7 +127,7 @@ def ensure(root: Path, keys: list[str]) -> dict[str, KeyScreens] | None:
         if (found := open_cache(root, keys)) is not None:  # built by another process meanwhile
             return found
         try:
-            build(root, keys)
+            build(root, keys, progress)
         except UncacheableError as e:
             logger.warning(f"screen cache for {root}: {e}; training reads the PNGs")
             return None
@@ -142,7 +142,7 @@ class _TooManyColoursError(Exception):
     pass
 
 
-def build(root: Path, keys: list[str]) -> Path:
+def build(root: Path, keys: list[str], progress: bool = True) -> Path:
     """Decode every screen of `keys` once into `cache_dir(root)`, replacing a stale cache."""
     info = json.loads((root / "meta" / "info.json").read_text())
     frames = int(info["total_frames"])
@@ -165,9 +165,9 @@ def build(root: Path, keys: list[str]) -> Path:
         entries = {}
         for key in keys:
             try:
-                entries[key] = _build_key(root, key, frames, shapes[key], tmp, palette=True)
+                entries[key] = _build_key(root, key, frames, shapes[key], tmp, True, progress)
             except _TooManyColoursError:
-                entries[key] = _build_key(root, key, frames, shapes[key], tmp, palette=False)
+                entries[key] = _build_key(root, key, frames, shapes[key], tmp, False, progress)
         manifest = {"format": FORMAT, "fingerprint": fingerprint(root), "frames": frames, "keys": entries}
         (tmp / "manifest.json").write_text(json.dumps(manifest))
         shutil.rmtree(final, ignore_errors=True)
@@ -183,7 +183,9 @@ def build(root: Path, keys: list[str]) -> Path:
     return final
 
 
-def _build_key(root: Path, key: str, frames: int, shape: tuple, out: Path, palette: bool) -> dict:
+def _build_key(
+    root: Path, key: str, frames: int, shape: tuple, out: Path, palette: bool, progress: bool
+) -> dict:
     """Decode `key`'s PNGs into `out/<key>.bin`: palette indices (raises `_TooManyColoursError` past 256
     colours) or RGB. Frames go by their `index` value, each exactly once."""
     h, w, _ = shape
@@ -201,7 +203,7 @@ def _build_key(root: Path, key: str, frames: int, shape: tuple, out: Path, palet
 
     pool = ThreadPoolExecutor(2)  # OpenCV's decoder releases the GIL
     try:
-        with tqdm(total=frames, desc=f"screen cache {key}", unit="frame") as bar:
+        with tqdm(total=frames, desc=f"screen cache {key}", unit="frame", disable=not progress) as bar:
             for path in sorted((root / "data").rglob("*.parquet")):
                 table = pq.read_table(path, columns=[key, "index"])
                 index = table.column("index").to_numpy()

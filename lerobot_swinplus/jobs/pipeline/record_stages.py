@@ -154,7 +154,7 @@ def convert_stage(job: Job, root: Path, dataset: Path, name: str) -> dict:
         # Decoded once here, so that every lerobot-train on it reads its screens from the cache
         # (`stage_env` turns it on) instead of decoding PNGs beside the training step.
         t1 = time.perf_counter()
-        cached = screen_cache.ensure(dataset, screen_cache.image_keys(dataset)) is not None
+        cached = screen_cache.ensure(dataset, screen_cache.image_keys(dataset), progress=False) is not None
         note = f", screens cached in {time.perf_counter() - t1:.0f} s" if cached else ""
         stage.done(f"{size['frames']} frames in {size['episodes']} episodes{note}")
     job.timed("convert", t0)
