@@ -1,4 +1,5 @@
-"""The main job's policy step, eager against `compile_model` (and bf16 autocast), at a given batch.
+"""The main job's policy step, eager against compiled (and bf16 autocast), at a given batch: the
+measurement that retired `--policy.compile_model` (docs/performance.md).
 
     HF_HUB_OFFLINE=1 .venv/bin/python bench/bench_compile_step.py --batch 16 [--variants e c eb cb]
 
@@ -25,10 +26,13 @@ from lerobot_swinplus import SwinPlusPolicy
 
 def make(compiled: bool, bf16: bool, batch: int) -> Callable[[], tuple[float, float, float]]:
     config = main_job_policy(True).config
-    config.compile_model = compiled
     torch.manual_seed(0)
     policy = SwinPlusPolicy(config).train()
     opt = config.get_optimizer_preset().build(policy.parameters())
+    # The step's tensor work compiled as one graph, as the retired `--policy.compile_model` did.
+    terms = policy.head_terms
+    if compiled:
+        policy.head_terms = torch.compile(terms, dynamic=False)
     data = {
         "observation.image": torch.randn(batch, 2, 3, 252, 234),
         "action": torch.randint(0, 4, (batch, 1)),

@@ -14,9 +14,10 @@ differs:
   job here asks for) with lerobot's reads (`SWINPLUS_COLUMN_READS=0`): the worker start alone;
 - `reads`: forked workers with the plugin's one-column delta-timestamp reads
   (`lerobot_swinplus.data.column_reads`), eager, fp32;
-- `new`: every fast path (`recipes.fast_training_args("cpu")`: column reads, the compiled
-  training step, bf16 autocast where the CPU has bf16 hardware). The main job takes the compiled
-  step on a CPU without bf16 only for runs long enough to pay for its compilation;
+- `new`: every fast path the jobs take: the column reads, the screen cache
+  (`SWINPLUS_SCREEN_CACHE=1`, `lerobot_swinplus.data.cached_items`) and `recipes.fast_training_args("cpu")`
+  (bf16 autocast where the CPU has bf16 hardware; the compiled step until it was retired, so the
+  figures below the 2026-12-25 ones compiled);
 - `new_w0` (not in the default `--paths`): the new path with `--num_workers=0`, the samples read in
   the main process between steps: whether the loader worker's decoding, running beside the step on
   the same 2 cores, is what lerobot's `updt_s` adds over the step alone (the same batches);
@@ -52,6 +53,7 @@ from pathlib import Path
 
 from bench_lerobot_train import parse_steps
 
+from lerobot_swinplus.data.cached_items import ENV_SWITCH as SCREEN_CACHE
 from lerobot_swinplus.data.column_reads import ENV_SWITCH
 from lerobot_swinplus.jobs.commands import WORKER_CONTEXT, stage_env, train_command
 from lerobot_swinplus.jobs.recipes import SCALES, fast_training_args, has_fast_bf16, merge_policy_args
@@ -75,6 +77,7 @@ def start_path(path: str, root: Path, steps: int, log_freq: int, seed: int, tmp:
     # at these shapes).
     env = stage_env(threads=1 if processes > 1 or path.endswith("_pair") else None)
     env[ENV_SWITCH] = "0" if base in ("old", "fork") else "1"
+    env[SCREEN_CACHE] = "1" if base.startswith("new") else "0"
     # A fresh compiler cache per run: every compiled run pays a cold compilation, as on a new machine.
     env["TORCHINDUCTOR_CACHE_DIR"] = str(tmp / "inductor")
     cmd = train_command(

@@ -1,17 +1,16 @@
 """The default job's train stage against its own step alone, in one run on one host.
 
     HF_HUB_OFFLINE=1 .venv/bin/python bench/bench_train_stage.py --dataset.root runs/main/data/round0 \
-        [--steps 2300] [--fast amp] [--warm]
+        [--steps 2300] [--fast amp]
 
 1. **The stage**: the job's own `lerobot-train` command (`commands.train_command`, the default
    recipe's flags, the fast path `--fast` names, one forked loader worker, the job's stage
    environment: the screen cache on) for `--steps` steps, timed as the job times it (the whole
-   process: start-up, the background image, loading and training). The compiler's cache is a fresh
-   folder (cold, as on a fresh clone) unless `--warm`.
+   process: start-up, the background image, loading and training).
 2. **The step alone**, on that stage's checkpoint through lerobot's public API, as in the probe the
    issue quotes: the checkpoint's preprocessor on a raw batch of synthetic frames of the dataset's
-   shape, then forward (bf16 autocast where the checkpoint trained with `use_amp`, compiled where
-   `compile_model`), backward, clipping, AdamW; 2 threads; the median of 20 steps after 3 warm-up steps.
+   shape, then forward (bf16 autocast where the checkpoint trained with `use_amp`), backward,
+   clipping, AdamW; 2 threads; the median of 20 steps after 3 warm-up steps.
 
 It prints the stage's samples/s ((steps x batch) / train_s) against the step's, the steady `updt_s`
 and `data_s` lerobot logged (the median of the logged windows after the first), and `data_s`'s
@@ -39,7 +38,6 @@ from lerobot_swinplus.jobs.recipes import SCALES, merge_policy_args
 FAST = {
     "none": (),
     "amp": ("--policy.use_amp=true",),
-    "amp,compile": ("--policy.use_amp=true", "--policy.compile_model=true"),
 }
 LOGGED = re.compile(r"updt_s:([\d.]+) data_s:([\d.]+)")
 
@@ -59,8 +57,6 @@ def stage(
         max_pool_frames=recipe.max_pool_frames,
     )
     env = stage_env()
-    if not warm:
-        env["TORCHINDUCTOR_CACHE_DIR"] = str(out / "inductor")
     t = time.perf_counter()
     proc = subprocess.run(cmd, env=env, capture_output=True, text=True)
     train_s = time.perf_counter() - t
@@ -104,14 +100,13 @@ def main() -> None:
     parser.add_argument("--dataset.root", dest="root", type=Path, default=Path("runs/main/data/round0"))
     parser.add_argument("--steps", type=int, default=2300)
     parser.add_argument("--fast", choices=list(FAST), default="amp")
-    parser.add_argument("--warm", action="store_true", help="keep the machine's compiler cache")
     args = parser.parse_args()
     batch = SCALES["default"].batch_size
     print(
         f"machine: {cpu_name()}; torch {torch.__version__}; {args.steps} steps of {batch}, fast path {args.fast}"
     )
     with tempfile.TemporaryDirectory() as tmp:
-        train_s, logged = stage(args.root.resolve(), args.steps, args.fast, args.warm, Path(tmp))
+        train_s, logged = stage(args.root.resolve(), args.steps, args.fast, Path(tmp))
         step = step_alone(checkpoint_of(Path(tmp) / "train"), batch)
     stage_rate = args.steps * batch / train_s
     steady = logged[1:] or logged  # the first window holds the start-up (and any compilation)

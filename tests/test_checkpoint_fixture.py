@@ -80,6 +80,16 @@ def test_a_retired_field_at_another_value_is_refused_naming_it_and_the_tag(
         assert f"`{field}`={value!r}" in message and RETIRED_TAG in message and "\n" not in message
 
 
+def test_a_checkpoint_trained_compiled_loads(tmp_path: Path) -> None:
+    """`compile_model` was a speed flag (retired): a checkpoint saved with it on plays as before."""
+    ckpt = tmp_path / "pretrained_model"
+    shutil.copytree(RETIRED_FIXTURE, ckpt)
+    config = json.loads((ckpt / "config.json").read_text())
+    config["compile_model"] = True
+    (ckpt / "config.json").write_text(json.dumps(config))
+    assert isinstance(SwinPlusPolicy.from_pretrained(ckpt).config, SwinPlusConfig)
+
+
 def test_the_retired_fields_are_no_flags() -> None:
     """`--policy.history_gap=2` is an unknown argument, as for any other policy."""
     with pytest.raises(SystemExit):

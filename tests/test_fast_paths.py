@@ -1,5 +1,5 @@
-"""Each fast path of issue 22 against the path it replaces: the compiled training step and inference
-forward, bf16 autocast, the inference memo for unchanged games, and the main job's choice of them."""
+"""Each fast path of issue 22 against the path it replaces: the compiled inference forward, bf16
+autocast, the inference memo for unchanged games, and the main job's choice of them."""
 
 from __future__ import annotations
 
@@ -30,47 +30,17 @@ def _pair(**kwargs) -> tuple[SwinPlusPolicy, SwinPlusPolicy]:
     return eager, fast
 
 
-def test_compiled_step_and_inference_match_eager() -> None:
-    """`compile_model` gives the eager loss, logged figures and gradients within float rounding, in one
-    graph (no break at the logging); `compile_inference` gives the eager logits; neither changes the
-    state dict (the checkpoint's keys)."""
-    eager, fast = _pair(compile_model=True, compile_inference=True)
+def test_compiled_inference_matches_eager() -> None:
+    """`compile_inference` gives the eager logits and leaves the state dict (the checkpoint's keys)."""
+    eager, fast = _pair(compile_inference=True)
     assert fast.state_dict().keys() == eager.state_dict().keys()
-    batch = _batch(8, eager.config)
-    explain = torch._dynamo.explain(fast.head_terms)(fast.model_inputs(batch), fast.targets(batch))
-    assert explain.graph_count == 1 and explain.graph_break_count == 0, explain.break_reasons
-    for _ in range(2):  # the second call runs the compiled graph, not the compilation
-        results = []
-        for policy in (eager, fast):
-            policy.train().zero_grad()
-            loss, info = policy.forward(batch)
-            loss.backward()
-            results.append((loss.detach(), info, [p.grad.clone() for p in policy.parameters()]))
-        (l0, i0, g0), (l1, i1, g1) = results
-        torch.testing.assert_close(l1, l0, rtol=1e-5, atol=1e-6)
-        assert i1.keys() == i0.keys() and all(abs(i1[k] - i0[k]) < 1e-4 for k in i0)
-        for a, b in zip(g1, g0, strict=True):
-            torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-6)
-    frame = {"observation.image": batch["observation.image"][:, -1]}
+    frame = {"observation.image": _batch(8, eager.config)["observation.image"][:, -1]}
     for policy in (eager, fast):
         policy.eval().reset()
     with torch.inference_mode():
         torch.testing.assert_close(
             fast.action_logits(frame), eager.action_logits(frame), rtol=1e-5, atol=1e-5
         )
-
-
-def test_an_epoch_s_last_smaller_batch_runs_eager_instead_of_compiling_again() -> None:
-    """lerobot-train's last batch of an epoch is smaller: the compiled step keeps its one graph, and
-    that batch gets the eager loss."""
-    eager, fast = _pair(compile_model=True)
-    torch._dynamo.reset()
-    torch._dynamo.utils.counters.clear()
-    for b in (8, 5, 8):
-        batch = _batch(b, eager.config)
-        (l0, _), (l1, _) = eager.train().forward(batch), fast.train().forward(batch)
-        torch.testing.assert_close(l1, l0, rtol=1e-5, atol=1e-6)
-    assert torch._dynamo.utils.counters["stats"]["unique_graphs"] == 1
 
 
 def test_bf16_autocast_loss_stays_close_to_fp32() -> None:

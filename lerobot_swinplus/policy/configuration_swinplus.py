@@ -102,11 +102,9 @@ class SwinPlusConfig(PreTrainedConfig):
         play_ema: load `ema.safetensors` instead of the trained weights (in lerobot-eval:
             `--policy.play_ema=true`).
         action_names: the action set in class-index order (filled from the dataset).
-        compile_model: `torch.compile` the training step's forward and loss as one graph (the first
-            step waits for the compiler, about 80 s on 2 cores; docs/performance.md).
         compile_inference: `torch.compile` the forward of `select_action` (pays at batch 1, not at
             lerobot-eval's batch 30 on 2 cores; docs/performance.md).
-        compile_mode: torch.compile's `mode` for both.
+        compile_mode: torch.compile's `mode` for `compile_inference`.
 
     Fields that were measured and not adopted were retired (docs/quality.md names them and the git tag
     that keeps them); a saved `config.json` that holds one at its old default still loads
@@ -167,7 +165,6 @@ class SwinPlusConfig(PreTrainedConfig):
 
     # Speed (the same model, computed faster): see the docstring. Mixed precision is lerobot's own
     # `--policy.use_amp` (bf16 on the CPU).
-    compile_model: bool = False
     compile_inference: bool = False
     compile_mode: str = "default"
 

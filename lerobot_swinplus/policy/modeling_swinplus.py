@@ -81,11 +81,9 @@ class SwinPlusPolicy(PreTrainedPolicy):
         self._ema = WeightAverage(self.model, config.ema_decay) if config.ema_decay else None
         self._context: list[tuple[Tensor, Tensor]] = []  # dt at inference: (frame, action) per past step
         self._frames: list[Tensor] = []  # n_obs_steps > 1 at inference: the last frames, oldest first
-        # `compile_model` / `compile_inference`: the training step's tensor work / the inference forward
-        # as one graph each, wrapped at their first call (so that a checkpoint trained compiled does
-        # not import the compiler in lerobot-eval). Bound methods, not modules: a compiled module
-        # assigned here would join the state dict.
-        self._compiled: dict[str, Any] = {}
+        # `compile_inference`: the inference forward as one graph, wrapped at its first call. A bound
+        # method, not a module: a compiled module assigned here would join the state dict.
+        self._compiled_forward: Any = None
         # Inference memo (see `repeated_inputs`): the last step's logits per game, and for how many
         # steps in a row each game's newest frame has equalled the one before.
         self._memo: Tensor | None = None
@@ -252,8 +250,7 @@ class SwinPlusPolicy(PreTrainedPolicy):
         """The step's tensor work: per-head cross-entropies `(heads, B)` and the logged statistics
         `(2 * heads + 1,)` (each head's mean loss, each head's accuracy, the accuracy of their mean).
 
-        No `.item()` in here: this is the region `compile_model` compiles as one graph, and a host
-        read would break it. `forward` turns the statistics into floats with one read.
+        No `.item()` in here: `forward` turns the statistics into floats with one host read.
         """
         logits = [lg.float() for lg in self.model(*inputs)]  # bf16 under autocast; the loss in fp32
         per_head = torch.stack([F.cross_entropy(lg, target, reduction="none") for lg in logits])
@@ -268,8 +265,7 @@ class SwinPlusPolicy(PreTrainedPolicy):
         if self.config.backbone == "dt" and self.training:
             # inputs[1] holds the returns-to-go (B, K); the current step's is the last.
             self.target_return.copy_(torch.maximum(self.target_return, inputs[1][:, -1].detach().max()))
-        step = self._compiled_or_eager("head_terms", self.head_terms, len(target))
-        per_head, stats = step(inputs, target)
+        per_head, stats = self.head_terms(inputs, target)
         per_sample = (self.head_weights[:, None] * per_head).sum(0)  # (B,)
         n = len(per_head)
         values = stats.tolist()
@@ -298,7 +294,7 @@ class SwinPlusPolicy(PreTrainedPolicy):
         """
         frame = batch[self.config.image_key]
         self.check_frame(frame)
-        forward = self._compiled_or_eager("inference", self.model.forward)
+        forward = self._inference_forward()
         if self.config.backbone == "dt":
             return mean_logits(forward(*self.dt_inference_inputs(frame)))
         previous = self._frames[-1] if self._frames else self._memo_frame
@@ -337,24 +333,15 @@ class SwinPlusPolicy(PreTrainedPolicy):
             return None
         return (self._still >= self.config.n_obs_steps).to(frame.device)
 
-    def _compiled_or_eager(self, name: str, fn: Any, batch_size: int | None = None) -> Any:
-        """`fn`, or its `torch.compile` if the config asks for it (`compile_model` for the training
-        step, `compile_inference` for the inference forward), wrapped once at the first call.
-
-        The training step is compiled for the batch size of its first call (`batch_size`), and a
-        batch of another size runs `fn` eager: lerobot-train keeps each epoch's last, smaller batch
-        (`drop_last=False`), and compiling the step for it as well stalled the Q*bert job's training
-        for 82 s at the end of its first epoch (step 269 of 2,300), for one batch per epoch."""
-        wanted = self.config.compile_model if name == "head_terms" else self.config.compile_inference
-        if not wanted:
-            return fn
-        if name not in self._compiled:
-            # The training step has one batch size; the inference batch shrinks with the memo.
-            dynamic = False if name == "head_terms" else None
-            compiled = torch.compile(fn, mode=self.config.compile_mode, dynamic=dynamic)
-            self._compiled[name] = (compiled, batch_size)
-        compiled, compiled_size = self._compiled[name]
-        return compiled if batch_size == compiled_size else fn
+    def _inference_forward(self) -> Any:
+        """The model's forward, or its `torch.compile` where `compile_inference` asks for it (made at the
+        first call, so that lerobot-eval imports the compiler only then)."""
+        if not self.config.compile_inference:
+            return self.model.forward
+        if self._compiled_forward is None:
+            # The inference batch shrinks with the memo: dynamic shapes are left to the compiler.
+            self._compiled_forward = torch.compile(self.model.forward, mode=self.config.compile_mode)
+        return self._compiled_forward
 
     @torch.no_grad()
     def select_action(self, batch: dict[str, Tensor], **kwargs: Any) -> Tensor:

@@ -1,7 +1,8 @@
 """Config fields that were measured and not adopted, retired from `SwinPlusConfig`.
 
 Each was a policy option that docs/quality.md measured on paired training seeds and did not adopt
-(or one of the paper's constants, which no run changed). The git tag `RETIRED_TAG` is the last commit that
+(or one of the paper's constants, which no run changed, or a speed flag that docs/performance.md
+measured not to pay: `compile_model`, last at tag `retired-compile-step`). The git tag `RETIRED_TAG` is the last commit that
 has them, so every row of docs/quality.md stays reproducible there.
 
 A `config.json` saved before the retirement holds every field, the retired ones included, and draccus
@@ -45,14 +46,17 @@ RETIRED_DEFAULTS: dict[str, Any] = {
     "inference_head": "mean",
     "int8_heads": False,
     "augmented_loss_weight": None,  # None: Eq. 6's 1/sqrt(N), now always (`head_weights`)
+    # A speed flag, the training step compiled: no faster on any CPU measured (docs/performance.md).
+    "compile_model": False,
     # The paper's constants, which no run changed (now `configuration_swinplus.IN_CHANNELS`, `MASK_VALUE`).
     "in_channels": 3,
     "mask_value": -100.0,
 }
 
-# Retired keys whose value does not matter: they were read only beside another retired key's
-# non-default value, which is refused on its own.
-INERT = frozenset({"travel_horizon"})
+# Retired keys whose value does not matter: read only beside another retired key's non-default value,
+# which is refused on its own (`travel_horizon`), or a speed flag under which the same model was
+# computed (`compile_model`: a checkpoint trained compiled plays as one trained eager).
+INERT = frozenset({"travel_horizon", "compile_model"})
 
 
 class RetiredFieldError(ValueError):
