@@ -103,7 +103,8 @@ def main() -> None:
     args = parser.parse_args()
     batch = SCALES["default"].batch_size
     print(
-        f"machine: {cpu_name()}; torch {torch.__version__}; {args.steps} steps of {batch}, fast path {args.fast}"
+        f"machine: {cpu_name()}; torch {torch.__version__}; {args.steps} steps of {batch}, "
+        f"fast path {args.fast}"
     )
     with tempfile.TemporaryDirectory() as tmp:
         train_s, logged = stage(args.root.resolve(), args.steps, args.fast, Path(tmp))
@@ -118,8 +119,8 @@ def main() -> None:
     )
     print("|---|---|---|---|---|---|---|")
     print(
-        f"| {train_s:.1f} | {stage_rate:.1f} | {step:.1f} | {stage_rate / step:.2f}x | {updt:.3f} | {data:.3f} | "
-        f"{data / (updt + data):.1%} |"
+        f"| {train_s:.1f} | {stage_rate:.1f} | {step:.1f} | {stage_rate / step:.2f}x | {updt:.3f} | "
+        f"{data:.3f} | {data / (updt + data):.1%} |"
     )
 
 

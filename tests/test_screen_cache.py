@@ -155,3 +155,21 @@ def test_uint8_items_convert_to_lerobots(dataset: Path, monkeypatch: pytest.Monk
         assert a["observation.image"].dtype == torch.uint8
         a["observation.image"] = a["observation.image"].to(dtype=torch.float32) / 255.0
     _assert_same(new, old)
+
+
+def test_a_read_only_parent_falls_back_to_pngs(
+    dataset: Path, cache_on: None, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Where the cache cannot be written beside the dataset, lerobot loads it and reads its PNGs."""
+    mkdir = Path.mkdir
+
+    def refused(self: Path, *args: object, **kwargs: object) -> None:
+        if self.name.endswith(".partial"):  # the cache's folder; lerobot's own folders still work
+            raise PermissionError(f"[Errno 13] Permission denied: '{self}'")
+        mkdir(self, *args, **kwargs)
+
+    monkeypatch.setattr(Path, "mkdir", refused)
+    new = _items(dataset)
+    assert not screen_cache.cache_dir(dataset).exists()
+    monkeypatch.delenv(cached_items.ENV_SWITCH)
+    _assert_same(new, _items(dataset))

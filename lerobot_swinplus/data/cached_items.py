@@ -2,15 +2,17 @@
 
 With `SWINPLUS_SCREEN_CACHE=1` in the environment, a dataset whose images are stored as images (not
 video, no depth maps) gets its screen cache when lerobot loads it: found, or built first (once per
-dataset, `screen_cache.ensure`). Its items then read the non-image columns through a view without the
-image columns and take the screens, the current one and every delta-indexed one, from the cache: the
-same tensors as lerobot's own items (`tests/test_screen_cache.py` compares every item and key), at a
-fraction of the cost. Where the dataset was opened with `return_uint8` (lerobot-train's
-`make_dataset` opens it so, for the video frames that its training loop then turns into float32 in
-[0, 1]), the cached screens come as uint8 too: a quarter of the bytes through the loader's shared
-memory, and the same float32 after the training loop's conversion. lerobot-train loads its dataset in the main process, before it forks the
-loader workers, which inherit the memory map. Without the variable, or where the cache cannot be
-built, the reader is lerobot's (with `column_reads`).
+dataset, `screen_cache.ensure`). Its items then take the screens, the current one and every
+delta-indexed one, from the cache, and the other columns (plain scalars) and the episodes' bounds
+from a copy in memory: the same tensors as lerobot's own items (`tests/test_screen_cache.py`
+compares every item and key), at a tenth of the cost. Where the dataset was opened with
+`return_uint8` (lerobot-train's `make_dataset` opens it so, for the video frames that its training
+loop turns into float32 in [0, 1]), the cached screens come as uint8 too: a quarter of the bytes
+through the loader's shared memory, and the same float32 after the loop's conversion.
+
+lerobot-train loads its dataset in the main process, before it forks the loader workers, which
+inherit the memory map. Without the variable, or where the cache cannot be built, the reader is
+lerobot's (with `column_reads`).
 """
 
 from __future__ import annotations

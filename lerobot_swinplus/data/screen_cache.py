@@ -14,9 +14,10 @@ is kept as raw RGB, three bytes per pixel.
 
 The fingerprint is every data file's relative path, size and modification time, and the bytes of
 meta/info.json: a dataset rewritten in place, or copied without its times, gets a new cache. The
-cache is built under a temporary name and renamed into place, under a lock on the root, so concurrent trainings on
-one dataset build it once and a reader never sees half a cache. It is never required: `open_cache`
-returns None for a missing or stale one, and `cached_items` then reads the PNGs as lerobot does.
+cache is built under a temporary name and renamed into place, under a lock on the root, so
+concurrent trainings on one dataset build it once and a reader never sees half a cache. It is never
+required: `open_cache` returns None for a missing or stale one, and `cached_items` then reads the
+PNGs as lerobot does.
 """
 
 from __future__ import annotations
@@ -119,7 +120,8 @@ def open_cache(root: Path, keys: list[str]) -> dict[str, KeyScreens] | None:
 def ensure(root: Path, keys: list[str], progress: bool = True) -> dict[str, KeyScreens] | None:
     """The cache of `keys` for `root`, built first if missing or stale (with a progress bar unless
     `progress` is False); None (with a warning) where it cannot be built: a screen that is not
-    (H, W, 3) as info.json says, `index` values that are not 0..frames-1, or too little disk space."""
+    (H, W, 3) as info.json says, `index` values that are not 0..frames-1, too little disk space, or
+    a folder that cannot be written."""
     root = Path(root)
     if (found := open_cache(root, keys)) is not None:
         return found
@@ -128,7 +130,7 @@ def ensure(root: Path, keys: list[str], progress: bool = True) -> dict[str, KeyS
             return found
         try:
             build(root, keys, progress)
-        except UncacheableError as e:
+        except (UncacheableError, OSError) as e:  # OSError: a folder we may not write beside, say
             logger.warning(f"screen cache for {root}: {e}; training reads the PNGs")
             return None
     return open_cache(root, keys)
