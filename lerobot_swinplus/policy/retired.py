@@ -2,8 +2,9 @@
 
 Each was a policy option that docs/quality.md measured on paired training seeds and did not adopt
 (or one of the paper's constants, which no run changed, or a speed flag that docs/performance.md
-measured not to pay: `compile_model`, last at tag `retired-compile-step`). The git tag `RETIRED_TAG` is the last commit that
-has them, so every row of docs/quality.md stays reproducible there.
+measured not to pay: `compile_model`, last at tag `retired-compile-step`, commit 193394d). The git tag
+`RETIRED_TAG` is the last commit that has them, so every row of docs/quality.md stays reproducible
+there.
 
 A `config.json` saved before the retirement holds every field, the retired ones included, and draccus
 refuses a key that is not a field. lerobot reads a saved config through
@@ -30,6 +31,7 @@ from lerobot.configs import PreTrainedConfig
 from .saved_config import saved_config_file
 
 RETIRED_TAG = "retired-levers"
+RETIRED_COMMIT = "a568bd2"  # what the tag points at, for a clone that came without tags
 
 # Each retired field and the default at which the old code did what today's code does.
 RETIRED_DEFAULTS: dict[str, Any] = {
@@ -77,7 +79,7 @@ def without_retired(raw: Mapping[str, Any], source: str = "config") -> dict[str,
             raise RetiredFieldError(
                 f"{source} sets `{name}`={value!r}, a field retired after it was measured and not "
                 f"adopted (docs/quality.md); this code only loads it at {default!r}: use lerobot-swinplus "
-                f"at git tag `{RETIRED_TAG}` for this checkpoint"
+                f"at git tag `{RETIRED_TAG}` (commit {RETIRED_COMMIT}) for this checkpoint"
             )
     return kept
 
