@@ -18,7 +18,7 @@ from lerobot.configs.train import TrainPipelineConfig
 
 from dataset_tools.agc_to_lerobot import build_parser as convert_parser
 from lerobot_swinplus.game.record_cli import build_parser as record_parser
-from lerobot_swinplus.jobs.commands import checkpoint_of
+from lerobot_swinplus.jobs.commands import SCREEN_CACHE_SWITCH, checkpoint_of, stage_env
 from lerobot_swinplus.jobs.pipeline import cli, evaluate_stages, record_stages, train_stages
 from lerobot_swinplus.jobs.recipes import SCALES, Recipe, merge_policy_args
 from lerobot_swinplus.jobs.run_folder import Job
@@ -42,19 +42,29 @@ LEROBOT_DEFAULTS = {
 }
 
 
-def readme_commands() -> dict[str, list[str]]:
-    """The first line of each program in README's "Typical use" code block, as argv."""
+def readme_lines() -> dict[str, tuple[dict[str, str], list[str]]]:
+    """The first line of each program in README's "Typical use" code block: the environment
+    variables it sets before the program (`NAME=value lerobot-train ...`) and its argv."""
     text = (ROOT / "README.md").read_text()
     section = text.split("\n## Typical use\n", 1)[1].split("\n## ", 1)[0]
     block = re.search(r"```bash\n(.*?)```", section, re.S)
     assert block, "README's Typical use has no bash block"
-    commands: dict[str, list[str]] = {}
+    lines: dict[str, tuple[dict[str, str], list[str]]] = {}
     for line in block[1].replace("\\\n", " ").splitlines():
         argv = shlex.split(line, comments=True)
+        env = {}
+        while argv and re.fullmatch(r"[A-Za-z_]\w*=.*", argv[0]):
+            name, value = argv.pop(0).split("=", 1)
+            env[name] = value
         if argv and argv[0] in PROGRAMS:
-            commands.setdefault(argv[0], argv)
-    assert set(commands) == set(PROGRAMS), f"README's Typical use lacks {set(PROGRAMS) - set(commands)}"
-    return commands
+            lines.setdefault(argv[0], (env, argv))
+    assert set(lines) == set(PROGRAMS), f"README's Typical use lacks {set(PROGRAMS) - set(lines)}"
+    return lines
+
+
+def readme_commands() -> dict[str, list[str]]:
+    """The first line of each program in README's "Typical use" code block, as argv."""
+    return {program: argv for program, (_, argv) in readme_lines().items()}
 
 
 def job_commands(recipe: Recipe, out: Path, monkeypatch: pytest.MonkeyPatch) -> dict[str, list[str]]:
@@ -80,6 +90,8 @@ def job_commands(recipe: Recipe, out: Path, monkeypatch: pytest.MonkeyPatch) -> 
     monkeypatch.setattr(
         record_stages, "dataset_size", lambda root: {"frames": 1000, "episodes": 1, "fps": 15}
     )
+    monkeypatch.setattr(record_stages.screen_cache, "image_keys", lambda root: ["observation.image"])
+    monkeypatch.setattr(record_stages.screen_cache, "ensure", lambda *a, **kw: None)
     monkeypatch.setattr(train_stages, "run", run)
     monkeypatch.setattr(train_stages, "fast_training_args", lambda device="cpu": ())
     monkeypatch.setattr(evaluate_stages, "start", start)
@@ -136,6 +148,9 @@ def test_typical_use_runs_the_default_recipe(tmp_path: Path, monkeypatch: pytest
     readme = readme_commands()
     job = job_commands(recipe, tmp_path / "run", monkeypatch)
     assert differences(readme, job) == []
+    # README's training line reads the screen cache, as the job's stages do (`stage_env`).
+    train_env = readme_lines()["lerobot-train"][0]
+    assert train_env == {SCREEN_CACHE_SWITCH: stage_env()[SCREEN_CACHE_SWITCH]}
     # The same, said the way the recipe says it.
     train = dict(a.split("=", 1) for a in readme["lerobot-train"][1:])
     policy = {f"{k}={v}" for k, v in train.items() if k.startswith("--policy.")}
