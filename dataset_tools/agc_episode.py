@@ -42,6 +42,8 @@ class EpisodePlan:
         dropped_actions: `(18,)` int64, per ALE id, stride candidates dropped for their press.
         mapped: kept frames whose press was labelled with another class (`ActionSet.mapped`).
         score: the episode's score, the sum of its (repaired) rewards.
+        values: `(m, n_classes)` float32, the expert's value of every class at each kept frame
+            (`agc_values`), NaN where its file has none; None without a values file.
     """
 
     traj_id: int
@@ -57,17 +59,23 @@ class EpisodePlan:
     dropped_actions: np.ndarray
     mapped: int
     score: int
+    values: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.rows)
 
 
 def plan_episode(
-    traj: Trajectory, actions: ActionSet, stride: int = 1, frozen: np.ndarray | None = None
+    traj: Trajectory,
+    actions: ActionSet,
+    stride: int = 1,
+    frozen: np.ndarray | None = None,
+    values: np.ndarray | None = None,
 ) -> EpisodePlan:
     """The kept frames of `traj` and their labels (see the module docstring); `frozen[k]` marks row k
     a frozen board. Rows past the end of `frozen` were no decision (the recorder's last row holds the
-    final state, where nobody pressed) and count as frozen."""
+    final state, where nobody pressed) and count as frozen. `values` `(rows, n_classes)`: the expert's
+    values per row, kept for the kept rows."""
     if stride < 1:
         raise ValueError(f"stride must be >= 1, got {stride}")
     n = len(traj)
@@ -109,4 +117,5 @@ def plan_episode(
         dropped_actions=np.bincount(traj.action[cand[outside]], minlength=n_ids),
         mapped=int(actions.mapped[traj.action[rows]].sum()),
         score=int(traj.reward.sum()),
+        values=None if values is None else values[rows],
     )

@@ -23,6 +23,7 @@ import numpy as np
 from dataset_tools.agc_episode import EpisodePlan
 from dataset_tools.agc_layout import screens_dir
 from dataset_tools.agc_screens import ChunkResult, ScreenChunk, init_worker, process_chunk
+from dataset_tools.agc_values import VALUES_FEATURE
 from dataset_tools.lerobot_episodes import ImageEpisodeWriter, VideoEpisodeWriter, agc_features
 
 logger = logging.getLogger("agc-to-lerobot")
@@ -102,15 +103,20 @@ def _results(chunks: Iterator[ScreenChunk], workers: int) -> Iterator[ChunkResul
     yield from map(process_chunk, chunks)
 
 
-def episode_columns(plan: EpisodePlan) -> dict[str, np.ndarray]:
-    """The non-image features of one episode, `(m,)` arrays in the features' dtypes."""
-    return {
+def episode_columns(plan: EpisodePlan, values: bool = False) -> dict[str, np.ndarray]:
+    """The non-image features of one episode, `(m,)` arrays in the features' dtypes, and with
+    `values` the expert's `(m, n_classes)` values (`VALUES_FEATURE`)."""
+    columns = {
         "action": plan.action.astype(np.int64),
         "next.reward": plan.reward.astype(np.float32),
         "next.done": plan.done.astype(bool),
         "agc_frame": plan.rows.astype(np.int64),
         "agc_action": plan.agc_action.astype(np.int64),
     }
+    if values:
+        assert plan.values is not None, "a dataset with values gets them for every episode"
+        columns[VALUES_FEATURE] = plan.values.astype(np.float32)
+    return columns
 
 
 def write_episodes(
@@ -122,6 +128,7 @@ def write_episodes(
     repo_id: str,
     fps: int,
     action_names: Sequence[str],
+    values: bool = False,
     storage: str = "image",
     workers: int = 0,
     recompress: int | None = None,
@@ -131,12 +138,13 @@ def write_episodes(
 
     Args:
         plans: non-empty episode plans; their screens are read from `agc_root`.
+        values: write the plans' expert values as `VALUES_FEATURE` (every plan has them).
         storage: "image" (PNG bytes in parquet) or "video" (lerobot's video encoder).
         workers: decode processes, 0 to decode in this process.
         recompress: re-encode every screen at this PNG level instead of storing source bytes.
         on_frames: called with the number of frames done after each chunk (progress bar).
     """
-    features = agc_features(action_names, storage)
+    features = agc_features(action_names, storage, values)
     stats = WriteStats()
     task = game
     if storage == "video":
@@ -166,9 +174,9 @@ def write_episodes(
             if res.start + n_done < len(plan):
                 continue
             if isinstance(writer, ImageEpisodeWriter):
-                writer.add_episode(task, episode_columns(plan), ep_pngs, ep_hist)
+                writer.add_episode(task, episode_columns(plan, values), ep_pngs, ep_hist)
             else:
-                writer.add_episode(task, episode_columns(plan), staging(current, len(plan)))
+                writer.add_episode(task, episode_columns(plan, values), staging(current, len(plan)))
             ep_pngs, ep_hist, current = [], np.zeros((3, 256), dtype=np.int64), current + 1
         writer.finalize()
     except BaseException:

@@ -21,15 +21,18 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
+
 from dataset_tools.agc_actions import ActionSet
 from dataset_tools.agc_episode import EpisodePlan, plan_episode
-from dataset_tools.agc_errors import AgcError, AgcInputError
+from dataset_tools.agc_errors import AgcError, AgcFormatError, AgcInputError
 from dataset_tools.agc_games import check_game, game_action_set
 from dataset_tools.agc_layout import read_frozen, screens_dir, trajectory_path
 from dataset_tools.agc_parser import count_screens, read_trajectory, repair_trajectory
 from dataset_tools.agc_screens import quiet_opencv
 from dataset_tools.agc_spacing import resolve_spacing
 from dataset_tools.agc_summary import SUMMARY_FILE, SummaryBuilder
+from dataset_tools.agc_values import VALUES_FEATURE, class_values, read_values, values_path
 from dataset_tools.atomic_dir import atomic_dir, check_destination
 from dataset_tools.cli_signals import signals_raise_keyboard_interrupt
 
@@ -56,7 +59,7 @@ def _check_paths(agc_root: Path, output: Path) -> None:
     root, out = agc_root.resolve(), output.resolve()
     if out == root or root.is_relative_to(out):
         raise AgcInputError("output would contain or replace the AGC input", output)
-    for sub in ("trajectories", "screens"):
+    for sub in ("trajectories", "screens", "actors", "values"):
         if out.is_relative_to(root / sub):
             raise AgcInputError(f"output may not be inside the AGC {sub}/ folder", output)
 
@@ -81,7 +84,13 @@ def _plan_all(
         summary.add_read(raw, repairs)
         for note in repairs.notes:
             logger.warning("%s: %s", raw.path, note)
-        plan = plan_episode(traj, actions, stride, read_frozen(agc_root, game, tid))
+        values = _class_values(agc_root, game, tid, len(traj), actions, summary)
+        plan = plan_episode(traj, actions, stride, read_frozen(agc_root, game, tid), values)
+        if plan.values is not None and np.isnan(plan.values).any():
+            frame = int(plan.rows[np.isnan(plan.values).any(axis=1)][0])
+            raise AgcFormatError(
+                f"no values for frame {frame}, a kept frame", values_path(agc_root, game, tid)
+            )
         if min_score is not None and plan.score < min_score:
             summary.add_skipped(plan, "min_score")
         elif len(plan) == 0:
@@ -92,6 +101,33 @@ def _plan_all(
             if max_trajectories is not None and len(plans) >= max_trajectories:
                 break
     return plans
+
+
+def _class_values(
+    agc_root: Path, game: str, tid: int, n_rows: int, actions: ActionSet, summary: SummaryBuilder
+) -> np.ndarray | None:
+    """Trajectory `tid`'s values file (`agc_values`) in the kept classes' order, or None: no file, or
+    one without every kept class (noted in the summary)."""
+    found = read_values(agc_root, game, tid, n_rows)
+    if found is None:
+        return None
+    values = class_values(found, actions.names)
+    if values is None:
+        note = f"{values_path(agc_root, game, tid)} values {list(found[0])}, not every kept class: left out"
+        logger.warning("%s", note)
+        summary.warnings.append(note)
+    return values
+
+
+def _values_feature(plans: list[EpisodePlan], summary: SummaryBuilder) -> bool:
+    """Whether the dataset gets `VALUES_FEATURE`: where every converted trajectory has values. With
+    only some, none is kept (a feature must cover every frame), and the summary says so."""
+    valued = sum(p.values is not None for p in plans)
+    if 0 < valued < len(plans):
+        note = f"expert values for {valued} of {len(plans)} converted trajectories: {VALUES_FEATURE} left out"
+        logger.warning("%s", note)
+        summary.warnings.append(note)
+    return valued == len(plans)
 
 
 def convert(
@@ -184,6 +220,7 @@ def convert(
             agc_root / "trajectories" / game,
         )
 
+    with_values = _values_feature(plans, summary)
     from tqdm import tqdm
 
     n_frames = sum(len(p) for p in plans)
@@ -199,6 +236,7 @@ def convert(
             repo_id=repo_id,
             fps=fps,
             action_names=action_set.names,
+            values=with_values,
             storage=storage,
             workers=workers,
             recompress=recompress,
@@ -217,6 +255,7 @@ def convert(
             source=spacing.source,
             stride=stride,
             fps=fps,
+            values=VALUES_FEATURE if with_values else None,
             min_score=min_score,
             strict=strict,
             workers=workers,

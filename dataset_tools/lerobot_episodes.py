@@ -29,15 +29,19 @@ from lerobot.datasets.feature_utils import get_hf_features_from_features
 from lerobot.datasets.utils import DEFAULT_IMAGE_PATH, update_chunk_file_indices
 
 from dataset_tools.agc_layout import SCREEN_HEIGHT, SCREEN_WIDTH
+from dataset_tools.agc_values import VALUES_FEATURE
 
 IMAGE_KEY = "observation.image"
 # Per-row overhead of the non-image columns in parquet, for the file-size rotation estimate.
 _ROW_BYTES = 64
 
 
-def agc_features(action_names: Sequence[str], storage: str = "image") -> dict[str, dict]:
-    """The dataset's features: image or video screen, discrete action named by the kept set, labels."""
-    return {
+def agc_features(
+    action_names: Sequence[str], storage: str = "image", values: bool = False
+) -> dict[str, dict]:
+    """The dataset's features: image or video screen, discrete action named by the kept set, labels,
+    and with `values` the expert's value of each class (`agc_values.VALUES_FEATURE`)."""
+    features = {
         IMAGE_KEY: {
             "dtype": "video" if storage == "video" else "image",
             "shape": (SCREEN_HEIGHT, SCREEN_WIDTH, 3),
@@ -49,6 +53,13 @@ def agc_features(action_names: Sequence[str], storage: str = "image") -> dict[st
         "agc_frame": {"dtype": "int64", "shape": (1,), "names": None},
         "agc_action": {"dtype": "int64", "shape": (1,), "names": None},
     }
+    if values:
+        features[VALUES_FEATURE] = {
+            "dtype": "float32",
+            "shape": (len(action_names),),
+            "names": list(action_names),
+        }
+    return features
 
 
 def image_stats_from_histogram(hist: np.ndarray, n_images: int) -> dict[str, np.ndarray]:
@@ -160,7 +171,9 @@ class ImageEpisodeWriter:
                     )
                 )
             else:
-                arrays.append(pa.array(cols[field.name], type=field.type))
+                column = cols[field.name]
+                # A vector feature `(m, n)`: pyarrow takes its rows as a list.
+                arrays.append(pa.array(list(column) if column.ndim > 1 else column, type=field.type))
         self._writer.write_table(pa.Table.from_arrays(arrays, schema=self._schema))
         self._file_bytes += ep_bytes
 

@@ -95,13 +95,15 @@ _FLOATS = ("float16", "float32", "float64")
 class _Rows:
     """A dataset's non-image columns in memory as tensors (72,082 rows x 10 columns: 6 MB), and its
     episodes' bounds: what lerobot reads per item through the `datasets` formatter and the episodes
-    table. Only for columns of plain scalars (`datasets.Value`)."""
+    table. Only for columns of plain scalars (`datasets.Value`) and of fixed-length vectors of them
+    (`datasets.List` with a `length`, such as the expert's press values)."""
 
     def __init__(self, reader: Any, columns: list[str]) -> None:
         arrays = reader.hf_dataset.with_format("numpy", columns=columns)[:]
         features = reader.hf_dataset.features
         self.columns = {
-            c: torch.from_numpy(np.asarray(arrays[c])).to(_torch_dtype(features[c].dtype)) for c in columns
+            c: torch.from_numpy(np.asarray(arrays[c])).to(_torch_dtype(_scalar(features[c]).dtype))
+            for c in columns
         }
         episodes = reader._meta.episodes
         self.bounds = dict(
@@ -128,6 +130,19 @@ class _Rows:
         return query, padding
 
 
+def _scalar(feature: Any) -> Any:
+    """The `datasets.Value` of a column: itself, or the element of a fixed-length vector."""
+    return feature.feature if isinstance(feature, datasets.List) else feature
+
+
+def _plain(feature: Any) -> bool:
+    """A column `_Rows` serves: a scalar of a numeric or bool type, or a fixed-length vector of one."""
+    if isinstance(feature, datasets.List) and (feature.length is None or feature.length < 0):
+        return False
+    scalar = _scalar(feature)
+    return isinstance(scalar, datasets.Value) and scalar.dtype in (*_AS_TORCH, *_FLOATS)
+
+
 def _torch_dtype(name: str) -> torch.dtype:
     return torch.get_default_dtype() if name in _FLOATS else _AS_TORCH[name]
 
@@ -140,10 +155,7 @@ def _rows_of(reader: Any) -> _Rows | None:
         return cached[1]
     features = reader.hf_dataset.features
     columns = [c for c in reader.hf_dataset.column_names if c not in reader._swinplus_screens]
-    plain = all(
-        isinstance(features[c], datasets.Value) and features[c].dtype in (*_AS_TORCH, *_FLOATS)
-        for c in columns
-    )
+    plain = all(_plain(features[c]) for c in columns)
     rows = (
         _Rows(reader, columns) if plain and {"index", "episode_index", "task_index"} <= set(columns) else None
     )

@@ -22,7 +22,9 @@ Who pressed: the expert, unless `--policy CKPT --beta B` (DAgger, Ross et al. 20
 choice with probability 1 - B) or `--noise E` (a uniformly random button with probability E,
 DART-style: the states leave the expert's path, the labels stay the expert's). Presses, actors and
 the frozen marks go to `DEMO_ROOT/actors/<game>/<id>.csv` (`frame,actor,action,frozen`; replaying the
-presses reproduces the screens).
+presses reproduces the screens). Where the expert values every press (Ms. Pac-Man's planner),
+those values go to `DEMO_ROOT/values/<game>/<id>.csv`, one row per labelled decision
+(`dataset_tools.agc_values`), DAgger's and noisy episodes' states included.
 
 Episodes play `AtariEnv` under the evaluation protocol (sticky actions 0.25 unless `--sticky`; each
 screen is the env's observation, pooled over `--max-pool-frames`), episode e with seed `--seed + e`,
@@ -58,6 +60,7 @@ from dataset_tools.agc_layout import (
     write_screen,
     write_trajectory_text,
 )
+from dataset_tools.agc_values import write_values
 
 from .atari_env import DEFAULT_MAX_POOL_FRAMES
 from .expert.episodes import EXPERT_GAMES, POLICY, labelled_actor, make_env, make_expert, run_episode
@@ -204,6 +207,7 @@ class Recorder:
         rows: list[AgcRow] = []
         pressed: list[tuple[int, str, int, bool]] = []
         frozen_flags: list[int | None] = []
+        valued: list[tuple[int, np.ndarray]] = []  # (row, the expert's values) where it gave them
         score, reward_in, terminal = 0, 0, False
         agreed = labelled = 0  # the policy's presses on labelled states, and those equal to the label
         start = time.perf_counter()
@@ -225,6 +229,8 @@ class Recorder:
                 rows.append(AgcRow(frame=k, reward=reward_in, score=score, terminal=False, action=label))
                 pressed.append((k, d.actor, d.ale_action, d.label is None))
                 frozen_flags.append(d.label)
+                if d.label is not None and d.values is not None:
+                    valued.append((k, d.values))
                 if d.actor == POLICY and d.label is not None:
                     labelled, agreed = labelled + 1, agreed + (d.action == d.label)
                 reward_in = int(d.reward)
@@ -239,6 +245,8 @@ class Recorder:
             write_screen(sdir / f"{k}.png", self.env.observed_screen())
             rows.append(AgcRow(frame=k, reward=reward_in, score=score, terminal=terminal, action=NOOP))
             write_actors(root, game, traj_id, pressed)
+            if valued:
+                write_values(root, game, traj_id, default_actions(game), valued)
             write_trajectory_text(root, game, traj_id, rows)
         except BaseException:
             # KeyboardInterrupt above all: an episode is on disk whole or not at all.

@@ -101,6 +101,10 @@ class SwinPlusConfig(PreTrainedConfig):
             (0 = none), saved as `ema.safetensors` beside the weights.
         play_ema: load `ema.safetensors` instead of the trained weights (in lerobot-eval:
             `--policy.play_ema=true`).
+        distill_mix: the share of each head's loss that is the KL divergence to the expert's values
+            softened by `distill_temperature` (`distillation.py`; 0 = the one-hot cross-entropy alone,
+            1 = the KL alone). Needs the dataset feature `expert.press_values` (agc-record's values).
+        distill_temperature: the temperature of `softmax(values / T)`, in the values' units (points).
         action_names: the action set in class-index order (filled from the dataset).
         compile_inference: `torch.compile` the forward of `select_action` (pays at batch 1, not at
             lerobot-eval's batch 30 on 2 cores; docs/performance.md).
@@ -159,6 +163,10 @@ class SwinPlusConfig(PreTrainedConfig):
     augment_shift: int = 0
     ema_decay: float = 0.0
     play_ema: bool = False
+
+    # Distillation of the expert's press values (issue 56: off until measured).
+    distill_mix: float = 0.0
+    distill_temperature: float = 10.0
 
     # Filled from the dataset's `action` feature.
     action_names: list[str] = field(default_factory=list)
@@ -224,6 +232,10 @@ class SwinPlusConfig(PreTrainedConfig):
             raise ValueError(
                 f"`augment_shift` must be in [0, {min(self.input_size) // 2}), got {self.augment_shift}"
             )
+        if not 0.0 <= self.distill_mix <= 1.0:
+            raise ValueError(f"`distill_mix` must be in [0, 1], got {self.distill_mix}")
+        if self.distill_temperature <= 0:
+            raise ValueError(f"`distill_temperature` must be > 0, got {self.distill_temperature}")
         if self.dt_return_scale <= 0:
             raise ValueError(f"`dt_return_scale` must be > 0, got {self.dt_return_scale}")
         for stage in range(1, len(self.embed_dims)):

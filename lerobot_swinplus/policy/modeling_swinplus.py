@@ -6,7 +6,8 @@ Head `k` (stage-major, k = 0..5 for Table 3) reads block k's output:
     k = 2 stage 1 (c) reverse   k = 5 stage 2 (c) reverse
 The loss is Eq. 6: the sum of the heads' cross-entropies, weighted 1 for each stage's first block
 and 1/sqrt(N) for the N = 4 augmented (shifted) ones. The paper writes Eq. 6 as a squared
-difference but its text, which we follow, says categorical cross-entropy.
+difference but its text, which we follow, says categorical cross-entropy. With `distill_mix` each
+head's term also holds the KL divergence to the expert's values (`distillation.py`).
 
 `config.backbone` swaps the backbone for a Table 4 comparison (`swin`, `vit`, `dt`); the
 Preprocessor, the Action model (one head per block) and the weighted loss stay the same. The `dt`
@@ -18,7 +19,6 @@ from pathlib import Path
 from typing import Any
 
 import torch
-import torch.nn.functional as F
 from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import ACTION
 from torch import Tensor, nn
@@ -27,6 +27,7 @@ from .action_choice import choose, mean_logits
 from .action_head import ActionHead
 from .backbones import make_backbone
 from .configuration_swinplus import IN_CHANNELS, SwinPlusConfig
+from .distillation import head_losses, require_values, value_targets
 from .model_card import make_model_card
 from .training_options import WeightAverage, load_average, random_shift
 
@@ -246,14 +247,17 @@ class SwinPlusPolicy(PreTrainedPolicy):
             raise ValueError(f"expected {k} action(s) per sample, got action shape {tuple(action.shape)}")
         return action.reshape(n, -1)[:, -1].long()
 
-    def head_terms(self, inputs: tuple[Tensor, ...], target: Tensor) -> tuple[Tensor, Tensor]:
-        """The step's tensor work: per-head cross-entropies `(heads, B)` and the logged statistics
+    def head_terms(
+        self, inputs: tuple[Tensor, ...], target: Tensor, soft: Tensor | None = None
+    ) -> tuple[Tensor, Tensor]:
+        """The step's tensor work: per-head losses `(heads, B)` (the cross-entropy, mixed with the KL
+        to `soft` `(B, K)` by `distill_mix`, `distillation.head_losses`) and the logged statistics
         `(2 * heads + 1,)` (each head's mean loss, each head's accuracy, the accuracy of their mean).
 
         No `.item()` in here: `forward` turns the statistics into floats with one host read.
         """
         logits = [lg.float() for lg in self.model(*inputs)]  # bf16 under autocast; the loss in fp32
-        per_head = torch.stack([F.cross_entropy(lg, target, reduction="none") for lg in logits])
+        per_head = head_losses(logits, target, soft, self.config.distill_mix)
         hits = torch.stack([lg.detach().argmax(-1) == target for lg in logits]).float().mean(1)
         chosen = mean_logits([lg.detach() for lg in logits])
         acc = (chosen.argmax(-1) == target).float().mean()
@@ -265,7 +269,11 @@ class SwinPlusPolicy(PreTrainedPolicy):
         if self.config.backbone == "dt" and self.training:
             # inputs[1] holds the returns-to-go (B, K); the current step's is the last.
             self.target_return.copy_(torch.maximum(self.target_return, inputs[1][:, -1].detach().max()))
-        per_head, stats = self.head_terms(inputs, target)
+        soft = None
+        if self.config.distill_mix > 0:
+            values = require_values(batch, self.config.distill_mix, len(target), self.config.num_classes)
+            soft = value_targets(values.to(target.device), self.config.distill_temperature)
+        per_head, stats = self.head_terms(inputs, target, soft)
         per_sample = (self.head_weights[:, None] * per_head).sum(0)  # (B,)
         n = len(per_head)
         values = stats.tolist()

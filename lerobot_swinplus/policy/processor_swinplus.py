@@ -40,6 +40,7 @@ from lerobot.processor.factory import make_default_policy_processor_steps, make_
 from torch import Tensor
 from tqdm import tqdm
 
+from . import distillation
 from .configuration_swinplus import SwinPlusConfig
 
 logger = logging.getLogger(__name__)
@@ -234,7 +235,8 @@ def make_swinplus_pre_post_processors(
     PolicyProcessorPipeline[PolicyAction, PolicyAction],
 ]:
     """Rename -> batch -> device -> normalise (identity) -> swinplus Preprocessor; and
-    unnormalise (identity) -> cpu. The background comes from `dataset_meta` (lerobot-train sets
+    unnormalise (identity) -> cpu. The input pipeline keeps the expert's values in the batch
+    (`distillation.to_transition`). The background comes from `dataset_meta` (lerobot-train sets
     `config._runtime_dataset_meta` in `make_policy`); without one, the step is left empty and
     must be filled by `load_state_dict` / `from_pretrained`.
     """
@@ -247,7 +249,10 @@ def make_swinplus_pre_post_processors(
             f"swinplus background (median) computed from {len(frames)} frames of {dataset_meta.repo_id}"
         )
     s = make_default_policy_processor_steps(config, dataset_stats)
-    return make_policy_processor_pipelines(
+    pre, post = make_policy_processor_pipelines(
         input_steps=[s.rename_observations, s.add_batch_dim, s.to_device, s.normalize, step],
         output_steps=[s.unnormalize, s.to_cpu],
     )
+    # The expert's values reach the loss (`distill_mix`) instead of being dropped as an unknown key.
+    pre.to_transition = distillation.to_transition
+    return pre, post
