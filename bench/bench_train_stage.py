@@ -14,12 +14,17 @@
 
 It prints the stage's samples/s ((steps x batch) / train_s) against the step's, the steady `updt_s`
 and `data_s` lerobot logged (the median of the logged windows after the first), and `data_s`'s
-share of a step. Goals (issue 57): the stage at >= 0.9x the step; `data_s` <= 5 % of a step.
+share of a step. lerobot's `data_s` holds more than the loader: the uint8-to-float conversion and
+the policy's preprocessor, both in the main process (the step alone above runs the preprocessor
+too). So the stage runs through `timed_lerobot_train.py`, which times the wait in
+`next(dataloader)` alone: the "loader wait" column, the mean over the steps after the first window.
+Goals (issue 57): the stage at >= 0.9x the step; `data_s` <= 5 % of a step.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import re
 import statistics
 import subprocess
@@ -43,8 +48,8 @@ LOGGED = re.compile(r"updt_s:([\d.]+) data_s:([\d.]+)")
 
 
 def stage(
-    root: Path, steps: int, fast: str, warm: bool, out: Path
-) -> tuple[float, list[tuple[float, float]]]:
+    root: Path, steps: int, fast: str, out: Path
+) -> tuple[float, list[tuple[float, float]], list[float]]:
     recipe = SCALES["default"]
     cmd = train_command(
         root,
@@ -56,13 +61,15 @@ def stage(
         merge_policy_args(FAST[fast], recipe.policy_args),
         max_pool_frames=recipe.max_pool_frames,
     )
-    env = stage_env()
+    waits = out / "waits.json"
+    timed = [sys.executable, str(Path(__file__).with_name("timed_lerobot_train.py")), str(waits), *cmd[1:]]
     t = time.perf_counter()
-    proc = subprocess.run(cmd, env=env, capture_output=True, text=True)
+    proc = subprocess.run(timed, env=stage_env(), capture_output=True, text=True)
     train_s = time.perf_counter() - t
     if proc.returncode:
         sys.exit(f"lerobot-train failed:\n{(proc.stdout + proc.stderr)[-3000:]}")
-    return train_s, [(float(u), float(d)) for u, d in LOGGED.findall(proc.stdout + proc.stderr)]
+    logged = [(float(u), float(d)) for u, d in LOGGED.findall(proc.stdout + proc.stderr)]
+    return train_s, logged, json.loads(waits.read_text())
 
 
 def step_alone(ckpt: Path, batch: int, steps: int = 20) -> float:
@@ -107,20 +114,22 @@ def main() -> None:
         f"fast path {args.fast}"
     )
     with tempfile.TemporaryDirectory() as tmp:
-        train_s, logged = stage(args.root.resolve(), args.steps, args.fast, Path(tmp))
+        train_s, logged, waits = stage(args.root.resolve(), args.steps, args.fast, Path(tmp))
         step = step_alone(checkpoint_of(Path(tmp) / "train"), batch)
     stage_rate = args.steps * batch / train_s
     steady = logged[1:] or logged  # the first window holds the start-up (and any compilation)
     updt = statistics.median(u for u, _ in steady)
     data = statistics.median(d for _, d in steady)
+    wait = statistics.mean(waits[len(waits) // 25 :])  # after the first logged window, as above
     print()
     print(
-        "| train_s | stage samples/s | step alone samples/s | stage / step | updt_s | data_s | data_s share |"
+        "| train_s | stage samples/s | step alone samples/s | stage / step | updt_s | data_s | data_s share "
+        "| loader wait | wait share |"
     )
-    print("|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     print(
         f"| {train_s:.1f} | {stage_rate:.1f} | {step:.1f} | {stage_rate / step:.2f}x | {updt:.3f} | "
-        f"{data:.3f} | {data / (updt + data):.1%} |"
+        f"{data:.3f} | {data / (updt + data):.1%} | {wait:.4f} | {wait / (updt + data):.1%} |"
     )
 
 
