@@ -11,8 +11,7 @@ before action `k` was applied.
 Beside the layout, the demonstration recorder (`lerobot_swinplus.game.recorder`) writes who pressed
 what at each decision, `<root>/actors/<game>/<N>.csv` (`frame,actor,action,frozen`): `frozen` is 1
 where no press could change the game (the row's action is then no label, and the converter drops the
-frame whatever its press; older files without the column mark nothing), and where its expert values
-the presses, those values (`dataset_tools.agc_values`: `<root>/values/<game>/<N>.csv`).
+frame whatever its press; older files without the column mark nothing).
 
 The reader lives in `dataset_tools.agc_parser`; this module holds what the reader, the converter and
 the recorder share: the vocabulary (ALE action ids, the paper's actions, the screen size, 60 Hz), the
@@ -30,8 +29,6 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-
-from dataset_tools.agc_values import discard_values
 
 # ALE's full 18-action set, indexed by ALE action id (the ids AGC stores).
 ALE_ACTION_NAMES: tuple[str, ...] = (
@@ -133,7 +130,6 @@ def discard_trajectory(root: Path, game: str, traj_id: int) -> None:
     tpath.unlink(missing_ok=True)
     tpath.with_suffix(".txt.partial").unlink(missing_ok=True)
     actors_path(root, game, traj_id).unlink(missing_ok=True)
-    discard_values(root, game, traj_id)
     shutil.rmtree(screens_dir(root, game, traj_id), ignore_errors=True)
 
 

@@ -60,11 +60,12 @@ from dataset_tools.agc_layout import (
     write_screen,
     write_trajectory_text,
 )
-from dataset_tools.agc_values import write_values
+from dataset_tools.agc_values import discard_values, write_values
 
 from .atari_env import DEFAULT_MAX_POOL_FRAMES
 from .expert.episodes import EXPERT_GAMES, POLICY, labelled_actor, make_env, make_expert, run_episode
 from .play import PolicyPlayer
+from .press_values import ValuedPlanner
 from .worker_pool import worker_pool
 
 SUPPORTED_GAMES = EXPERT_GAMES
@@ -161,6 +162,12 @@ def noop_frames_for(seed: int, noop_max: int, phases: Sequence[int] = ALL_PHASES
     return int(choices[np.random.default_rng([seed, 0]).integers(len(choices))])
 
 
+def _discard(root: Path, game: str, traj_id: int) -> None:
+    """Remove a trajectory's files, its values file included."""
+    discard_trajectory(root, game, traj_id)
+    discard_values(root, game, traj_id)
+
+
 class Recorder:
     """The env, the planner and (for DAgger) the policy of one process, reused across episodes."""
 
@@ -173,7 +180,12 @@ class Recorder:
             max_pool_frames=settings.max_pool_frames,
             render_mode="rgb_array",
         )
-        self.planner = make_expert(settings.game, frameskip=settings.frame_skip)
+        # Ms. Pac-Man's planner keeps its press values for the values file; the others write none.
+        self.planner = (
+            ValuedPlanner(frameskip=settings.frame_skip)
+            if settings.game == "mspacman"
+            else make_expert(settings.game, frameskip=settings.frame_skip)
+        )
         # The ALE id of each class the expert labels with.
         self.label_ids = [ALE_ACTION_IDS[name] for name in default_actions(settings.game)]
         self.player = None
@@ -197,7 +209,7 @@ class Recorder:
         "terminated", "seconds", ...}`.
         """
         s, game = self.settings, self.settings.game
-        discard_trajectory(root, game, traj_id)  # stale files of a crashed run, or an id being overwritten
+        _discard(root, game, traj_id)  # stale files of a crashed run, or an id being overwritten
         sdir = screens_dir(root, game, traj_id)
         sdir.mkdir(parents=True)
         if self.player is not None:
@@ -229,8 +241,10 @@ class Recorder:
                 rows.append(AgcRow(frame=k, reward=reward_in, score=score, terminal=False, action=label))
                 pressed.append((k, d.actor, d.ale_action, d.label is None))
                 frozen_flags.append(d.label)
-                if d.label is not None and d.values is not None:
-                    valued.append((k, d.values))
+                # The planner's values of this decision: `run_episode` yields it before the next choice.
+                values = getattr(self.planner, "last_values", None)
+                if d.label is not None and values is not None:
+                    valued.append((k, values))
                 if d.actor == POLICY and d.label is not None:
                     labelled, agreed = labelled + 1, agreed + (d.action == d.label)
                 reward_in = int(d.reward)
@@ -250,7 +264,7 @@ class Recorder:
             write_trajectory_text(root, game, traj_id, rows)
         except BaseException:
             # KeyboardInterrupt above all: an episode is on disk whole or not at all.
-            discard_trajectory(root, game, traj_id)
+            _discard(root, game, traj_id)
             raise
         finally:
             bar.close()
@@ -389,6 +403,6 @@ def record(
         # episodes stay.
         for traj_id, _ in jobs:
             if traj_id not in {f["traj_id"] for f in finished}:
-                discard_trajectory(root, game, traj_id)
+                _discard(root, game, traj_id)
         raise RecordingInterrupted(sorted(finished, key=lambda f: f["traj_id"])) from None
     return sorted(finished, key=lambda f: f["traj_id"])

@@ -38,22 +38,18 @@ class Choice:
         label: the expert's choice for this state (a class index), None on a frozen board or when
             nobody labels (the random agent).
         actor: who chose `action`: `expert`, `noise` (a uniformly random press), `policy` or `random`.
-        values: `(n_classes,)` the expert's value of every class for this state (`last_values`), None
-            where it gives none.
     """
 
     action: int
     label: int | None
     actor: str
-    values: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
 class Decision:
     """One decision: the screen seen, the choice made and what followed.
 
-    `screen` is `(210, 160, 3)` uint8 RGB, captured before `action` was applied; `values` is the
-    expert's `(n_classes,)` values of the state (`Choice.values`).
+    `screen` is `(210, 160, 3)` uint8 RGB, captured before `action` was applied.
     """
 
     screen: np.ndarray
@@ -65,7 +61,6 @@ class Decision:
     terminated: bool
     truncated: bool
     lives: int
-    values: np.ndarray | None = None
 
 
 Actor = Callable[[AtariEnv, np.ndarray], Choice]
@@ -135,7 +130,6 @@ def run_episode(
             terminated,
             truncated,
             int(info["lives"]),
-            choice.values,
         )
         if terminated or truncated:
             return
@@ -179,7 +173,6 @@ def labelled_actor(
         # The Ms. Pac-Man planner reads the maze from the emulator's last frame, not from the (pooled)
         # observation, so its labels, and the expert's games, do not depend on `max_pool_frames`.
         label = planner.choose(env.ale, env.render())
-        values = planner.last_values
         if other is not None and (other_action := other(screen)) is not None and beta_rng.random() >= beta:
             action, actor = other_action, POLICY
         else:
@@ -187,7 +180,7 @@ def labelled_actor(
         if noise and noise_rng.random() < noise:
             action, actor = int(noise_rng.integers(env.action_space.n)), NOISE
         last[0] = action
-        return Choice(action, label, actor, values)
+        return Choice(action, label, actor)
 
     return act
 

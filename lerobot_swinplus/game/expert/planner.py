@@ -101,7 +101,6 @@ class LookaheadPlanner:
         self.ale.setInt("random_seed", 0)
         self.ale.loadROM(roms.get_rom_path("ms_pacman"))
         self._actions = [ale_py.Action(ALE_ACTION_IDS[name]) for name in PAPER_ACTIONS]
-        self.last_values: np.ndarray | None = None
         self.reset(seed)
 
     def reset(self, seed: int | None = None) -> None:
@@ -116,20 +115,14 @@ class LookaheadPlanner:
     def choose(self, real_ale: ale_py.ALEInterface, screen: np.ndarray) -> int | None:
         """The paper action index to press now, or None when no action can change the game.
 
-        Sets `last_values`: `(n_actions,)` float64, every press's rollout value before the tie-breaks
-        (a press not tried gets the heading's value: the game ignores it), None on a frozen board.
-
         Args:
             real_ale: the emulator of the game being played (its state is cloned, not changed).
             screen: its current `(210, 160, 3)` uint8 RGB screen.
         """
         found = self.press_values(real_ale, screen)
         if found is None:
-            self.last_values = None
             return None
         values, heading = found
-        # A press not tried points into walls all along its path: the game holds the heading instead.
-        self.last_values = np.where(np.isfinite(values), values, values[heading])
         values[heading] += HEADING_BONUS
         values += TIE_NOISE * self._rng.random(len(values))
         return int(np.argmax(values))

@@ -128,9 +128,7 @@ class RewardLookahead:
     """Chooses a class index of `default_actions(game)` from the real emulator's state.
 
     `same_effect` (`(n_actions,)` int) says, after each planned decision, which press each press was
-    labelled as (module docstring). `last_values` is always None: its presses are not written as
-    values (the Ms. Pac-Man planner's are), since a waiting pair's first press is chosen where every
-    value ties.
+    labelled as (module docstring).
 
     Args:
         game: an AGC game of `GAME_SETTINGS`.
@@ -151,7 +149,6 @@ class RewardLookahead:
         self.ale.setInt("random_seed", 0)
         self.ale.loadROM(roms.get_rom_path(rom_id(game)))
         self._actions = [ale_py.Action(ALE_ACTION_IDS[name]) for name in self.action_names]
-        self.last_values: np.ndarray | None = None
         self._discounts = DISCOUNT ** np.arange(max(self.settings.hold, self.settings.wait_horizon or 0))
         self.reset(seed)
 
