@@ -78,7 +78,7 @@ def test_frozen_boards_are_exactly_the_states_no_action_changes() -> None:
 
 
 def _labelled_screens(seed: int, steps: int, noise: float = 0.0) -> list[np.ndarray]:
-    from lerobot_swinplus.game.recorder import noop_frames_for
+    from lerobot_swinplus.game.record_plan import noop_frames_for
 
     env = make_env()
     actor = labelled_actor(LookaheadPlanner(), seed, noise=noise)
@@ -91,7 +91,7 @@ def _labelled_screens(seed: int, steps: int, noise: float = 0.0) -> list[np.ndar
 def test_two_seeds_give_different_first_decisions() -> None:
     """The recorder's no-op start puts the decisions of seeds 0 and 2 in different phases of the game's
     frames: their very first labelled screens differ, and no screen of one is a screen of the other."""
-    from lerobot_swinplus.game.recorder import noop_frames_for
+    from lerobot_swinplus.game.record_plan import noop_frames_for
 
     assert noop_frames_for(0, 30) % 4 != noop_frames_for(2, 30) % 4
     a, b = _labelled_screens(0, 100), _labelled_screens(2, 100)
@@ -106,7 +106,7 @@ def test_episodes_of_the_same_phase_part_ways_early() -> None:
     input); exploration noise and seeded tie-breaks part them within a few decisions, where the old
     deterministic expert replayed one episode for 204-543 decisions."""
     from dataset_tools.agc_overlap import common_prefix
-    from lerobot_swinplus.game.recorder import noop_frames_for
+    from lerobot_swinplus.game.record_plan import noop_frames_for
 
     assert noop_frames_for(0, 30) % 4 == noop_frames_for(1, 30) % 4
     a, b = (_labelled_screens(s, 160, noise=0.1) for s in (0, 1))

@@ -22,7 +22,8 @@ from dataset_tools.agc_errors import AgcError
 from dataset_tools.cli_signals import signals_raise_keyboard_interrupt
 
 from .atari_env import DEFAULT_MAX_POOL_FRAMES
-from .recorder import DEFAULT_NOOP_MAX, SUPPORTED_GAMES, RecordingInterrupted, record
+from .record_plan import DEFAULT_NOOP_MAX
+from .recorder import SUPPORTED_GAMES, RecordingInterrupted, record
 
 
 def build_parser() -> argparse.ArgumentParser:
