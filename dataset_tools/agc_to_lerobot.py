@@ -86,8 +86,9 @@ def _plan_all(
             logger.warning("%s: %s", raw.path, note)
         values = _class_values(agc_root, game, tid, len(traj), actions, summary)
         plan = plan_episode(traj, actions, stride, read_frozen(agc_root, game, tid), values)
-        if plan.values is not None and np.isnan(plan.values).any():
-            frame = int(plan.rows[np.isnan(plan.values).any(axis=1)][0])
+        unvalued = np.isnan(plan.values).any(axis=1) if plan.values is not None else None
+        if unvalued is not None and unvalued.any():
+            frame = int(plan.rows[unvalued][0])
             raise AgcFormatError(
                 f"no values for frame {frame}, a kept frame", values_path(agc_root, game, tid)
             )

@@ -61,12 +61,12 @@ def test_the_recorder_values_every_labelled_decision(recorded: Path) -> None:
 
 
 def test_the_dataset_carries_the_values_frame_by_frame(recorded: Path, dataset: Path) -> None:
-    summary_ds = LeRobotDataset("local/mspacman", root=dataset)
-    assert summary_ds.meta.features[VALUES_FEATURE]["names"] == list(PAPER_ACTIONS)
+    ds = LeRobotDataset("local/mspacman", root=dataset)
+    assert ds.meta.features[VALUES_FEATURE]["names"] == list(PAPER_ACTIONS)
     n_rows = {t: len(read_trajectory(trajectory_path(recorded, GAME, t))) for t in (0, 1)}
     source = {t: read_values(recorded, GAME, t, n)[1] for t, n in n_rows.items()}
-    for i in range(summary_ds.num_frames):
-        item = summary_ds[i]
+    for i in range(ds.num_frames):
+        item = ds[i]
         episode, frame = int(item["episode_index"]), int(item["agc_frame"])
         np.testing.assert_allclose(item[VALUES_FEATURE].numpy(), source[episode][frame], err_msg=f"frame {i}")
 

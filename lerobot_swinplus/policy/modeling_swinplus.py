@@ -271,8 +271,10 @@ class SwinPlusPolicy(PreTrainedPolicy):
             self.target_return.copy_(torch.maximum(self.target_return, inputs[1][:, -1].detach().max()))
         soft = None
         if self.config.distill_mix > 0:
-            values = require_values(batch, self.config.distill_mix, len(target), self.config.num_classes)
-            soft = value_targets(values.to(target.device), self.config.distill_temperature)
+            press_values = require_values(
+                batch, self.config.distill_mix, len(target), self.config.num_classes
+            )
+            soft = value_targets(press_values.to(target.device), self.config.distill_temperature)
         per_head, stats = self.head_terms(inputs, target, soft)
         per_sample = (self.head_weights[:, None] * per_head).sum(0)  # (B,)
         n = len(per_head)
